@@ -1,0 +1,180 @@
+"""Nonlinear one-step flow and its exact ZOH linearisation, batched over all intervals.
+
+For a reference ``(x_k, u_k)`` the flow ``Phi_k`` integrates the dynamics over
+one interval from ``x_k`` under the constant control ``u_k`` with ``substeps``
+classical Runge-Kutta 4 steps, all intervals at once.  The linear model
+
+    x_{k+1} ~ Phi_k + A_k (x - x_k) + B_k (u - u_k)
+
+uses one of two derivative choices:
+
+``"magnus"`` (default)
+    ``A, B`` of ``f`` at the interval's midpoint on the propagated reference,
+    discretised exactly by one augmented matrix exponential per interval,
+    ``expm([[A, B], [0, 0]] dt) = [[A_d, B_d], [0, I]]`` (second-order Magnus).
+``"variational"``
+    The exact derivatives of the Runge-Kutta flow itself (the variational
+    equations integrated by the same scheme).
+
+Either way the affine term comes from the nonlinear flow, so a converged
+reference satisfies the nonlinear dynamics at the nodes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import scipy.linalg
+
+from .problem import Problem
+
+__all__ = ["Discretization", "DERIVATIVES", "discretize", "flow", "rollout"]
+
+DERIVATIVES = ("magnus", "variational")
+Derivatives = Literal["magnus", "variational"]
+
+
+@dataclass(frozen=True)
+class Discretization:
+    """The linear model of every interval about a reference.
+
+    Attributes
+    ----------
+    A : ndarray, shape (N, n_x, n_x)
+        ``d Phi_k / d x_k``, exact (``"variational"``) or by matrix exponential.
+    B : ndarray, shape (N, n_x, n_u)
+        ``d Phi_k / d u_k``.
+    flow : ndarray, shape (N, n_x)
+        ``Phi_k``: the state reached from node k after one interval.
+    defect : ndarray, shape (N, n_x)
+        ``Phi_k - x_{k+1}``: the nonlinear dynamics defect of the reference.
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    flow: np.ndarray
+    defect: np.ndarray
+
+
+def _rk4_step(problem: Problem, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+    """One classical Runge-Kutta 4 step of length ``h`` for a batch; x (K, n_x), u (K, n_u)."""
+    k1 = problem.f(x, u)
+    k2 = problem.f(x + 0.5 * h * k1, u)
+    k3 = problem.f(x + 0.5 * h * k2, u)
+    k4 = problem.f(x + h * k3, u)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def flow(problem: Problem, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Propagate each row of ``x`` over one interval under the matching row of ``u``.
+
+    Parameters
+    ----------
+    problem : Problem
+    x : ndarray, shape (K, n_x)
+        Start states.
+    u : ndarray, shape (K, n_u)
+        Constant controls.
+
+    Returns
+    -------
+    end : ndarray, shape (K, n_x)
+        States after one interval ``dt``.
+    middle : ndarray, shape (K, n_x)
+        States after half an interval.
+    """
+    h = problem.dt / problem.substeps
+    middle = x
+    for step in range(problem.substeps):
+        x = _rk4_step(problem, x, u, h)
+        if step + 1 == problem.substeps // 2:
+            middle = x
+    return x, middle
+
+
+def rollout(problem: Problem, u: np.ndarray) -> np.ndarray:
+    """States at the nodes from ``x0`` under the ZOH controls ``u`` (the library's flow).
+
+    Parameters
+    ----------
+    problem : Problem
+    u : ndarray, shape (N, n_u)
+
+    Returns
+    -------
+    ndarray, shape (N + 1, n_x)
+    """
+    x = np.empty((problem.N + 1, problem.n_x))
+    x[0] = problem.x0
+    for k in range(problem.N):
+        x[k + 1] = flow(problem, x[k : k + 1], u[k : k + 1])[0][0]
+    return x
+
+
+def _variational_flow(
+    problem: Problem, x: np.ndarray, u: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The RK4 flow and its exact derivatives with respect to the start state and control."""
+    K, n = x.shape
+    h = problem.dt / problem.substeps
+    Sx = np.broadcast_to(np.eye(n), (K, n, n)).copy()
+    Su = np.zeros((K, n, problem.n_u))
+    for _ in range(problem.substeps):
+        y, Yx, Yu = x, Sx, Su
+        ks, kxs, kus = [], [], []
+        for a, weight in ((0.0, 1.0), (0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
+            if ks:
+                y = x + a * h * ks[-1]
+                Yx = Sx + a * h * kxs[-1]
+                Yu = Su + a * h * kus[-1]
+            A, B = problem.jac(y, u)
+            ks.append(problem.f(y, u))
+            kxs.append(A @ Yx)
+            kus.append(A @ Yu + B)
+        weights = (1.0, 2.0, 2.0, 1.0)
+        x = x + (h / 6.0) * sum(w * k for w, k in zip(weights, ks))
+        Sx = Sx + (h / 6.0) * sum(w * k for w, k in zip(weights, kxs))
+        Su = Su + (h / 6.0) * sum(w * k for w, k in zip(weights, kus))
+    return x, Sx, Su
+
+
+def _magnus_matrices(problem: Problem, middle: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """ZOH matrices from the midpoint Jacobians by one batched augmented matrix exponential."""
+    n, m = problem.n_x, problem.n_u
+    A, B = problem.jac(middle, u)
+    augmented = np.zeros((middle.shape[0], n + m, n + m))
+    augmented[:, :n, :n] = A * problem.dt
+    augmented[:, :n, n:] = B * problem.dt
+    exponential = scipy.linalg.expm(augmented)
+    return exponential[:, :n, :n], exponential[:, :n, n:]
+
+
+def discretize(
+    problem: Problem, x: np.ndarray, u: np.ndarray, *, derivatives: Derivatives = "magnus"
+) -> Discretization:
+    """Linearise the dynamics about a reference trajectory, every interval at once.
+
+    Parameters
+    ----------
+    problem : Problem
+    x : ndarray, shape (N + 1, n_x)
+        Reference states at the nodes.
+    u : ndarray, shape (N, n_u)
+        Reference controls.
+    derivatives : {"magnus", "variational"}
+        How ``A`` and ``B`` are obtained (see the module docstring).
+
+    Returns
+    -------
+    Discretization
+    """
+    if derivatives == "magnus":
+        end, middle = flow(problem, x[:-1], u)
+        A, B = _magnus_matrices(problem, middle, u)
+    elif derivatives == "variational":
+        end, A, B = _variational_flow(problem, x[:-1], u)
+    else:
+        raise ValueError(f"'derivatives' must be one of {DERIVATIVES}, got {derivatives!r}.")
+    return Discretization(A=A, B=B, flow=end, defect=end - x[1:])

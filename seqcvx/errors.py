@@ -1,0 +1,35 @@
+"""Exceptions raised by seqcvx, one class per kind of failure.
+
+Every error that reports bad input subclasses :class:`ValueError`; errors that
+arise while solving subclass :class:`RuntimeError`.  Messages name the argument
+at fault and say what was expected.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "ProblemDefinitionError",
+    "DynamicsError",
+    "ConstraintError",
+    "SolverUnavailableError",
+]
+
+
+class ProblemDefinitionError(ValueError):
+    """An argument of a :class:`~seqcvx.Problem` or of :func:`~seqcvx.solve` is invalid."""
+
+
+class DynamicsError(ValueError):
+    """The user's dynamics or Jacobians returned something unusable.
+
+    Raised for a wrong shape, a wrong dtype, or non-finite values; the message
+    says which callable, which node and which state.
+    """
+
+
+class ConstraintError(ValueError):
+    """A user objective or constraint is not convex, not DPP, or has the wrong shape."""
+
+
+class SolverUnavailableError(ValueError):
+    """The requested convex solver is unknown or not installed."""

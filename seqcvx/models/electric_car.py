@@ -1,0 +1,185 @@
+"""The electric car: drive ``distance`` metres in ``duration`` seconds on the least battery energy.
+
+States ``(i, omega, x, e)``: motor current [A], wheel angular speed [rad/s],
+position [m] and consumed battery energy [kJ]; control ``p`` in [-1, 1] scales
+the battery voltage.  The model and parameters are those of the seed document.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..errors import ProblemDefinitionError
+from ..problem import Problem
+
+__all__ = ["CarParameters", "PARAMETER_UNITS", "electric_car", "seed_pulse"]
+
+#: Unit and meaning of every car parameter.
+PARAMETER_UNITS: dict[str, tuple[str, str]] = {
+    "R_b": ("Ohm", "battery internal resistance"),
+    "V_b": ("V", "battery voltage"),
+    "R_m": ("Ohm", "motor resistance"),
+    "K_m": ("N m/A", "motor torque constant"),
+    "L_m": ("H", "motor inductance"),
+    "r": ("m", "wheel radius"),
+    "K_r": ("-", "gear reduction ratio"),
+    "M": ("kg", "mass"),
+    "g": ("m/s^2", "gravity"),
+    "K_f": ("-", "rolling friction coefficient"),
+    "rho": ("kg/m^3", "air density"),
+    "S": ("m^2", "frontal area"),
+    "C_x": ("-", "drag coefficient"),
+}
+
+
+@dataclass(frozen=True)
+class CarParameters:
+    """Physical parameters of the car (units in :data:`PARAMETER_UNITS`).
+
+    Resistances, inductance, radius, ratio, mass, gravity, voltage and motor
+    constant must be positive; the friction and aerodynamic terms non-negative.
+    """
+
+    R_b: float = 0.05
+    V_b: float = 150.0
+    R_m: float = 0.03
+    K_m: float = 0.27
+    L_m: float = 0.05
+    r: float = 0.33
+    K_r: float = 10.0
+    M: float = 250.0
+    g: float = 9.81
+    K_f: float = 0.03
+    rho: float = 1.293
+    S: float = 2.0
+    C_x: float = 0.4
+
+    def __post_init__(self) -> None:
+        non_negative = {"R_b", "R_m", "K_f", "rho", "S", "C_x"}
+        for item in fields(self):
+            value = getattr(self, item.name)
+            unit, meaning = PARAMETER_UNITS[item.name]
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ProblemDefinitionError(f"car parameter '{item.name}' ({meaning}) must be a finite number.")
+            if item.name in non_negative and value < 0:
+                raise ProblemDefinitionError(
+                    f"car parameter '{item.name}' ({meaning}) must be >= 0 {unit}, got {value}.")
+            if item.name not in non_negative and value <= 0:
+                raise ProblemDefinitionError(
+                    f"car parameter '{item.name}' ({meaning}) must be > 0 {unit}, got {value}.")
+
+
+class _CarDynamics:
+    """The car's right-hand side and its analytic Jacobians, vectorised over rows."""
+
+    def __init__(self, c: CarParameters) -> None:
+        self.c = c
+        self.gain = c.K_r**2 / (c.M * c.r**2)
+        self.drag = 0.5 * c.rho * c.S * c.C_x * c.r**2 / c.K_r**2
+
+    def __call__(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        c = self.c
+        i, w, p = x[:, 0], x[:, 1], u[:, 0]
+        return np.stack([
+            (p * c.V_b - c.R_m * i - c.K_m * w) / c.L_m,
+            self.gain * (c.K_m * i - (c.r / c.K_r) * (c.M * c.g * c.K_f + self.drag * w**2)),
+            w * c.r / c.K_r,
+            (p * i * c.V_b + c.R_b * i**2) / 1000.0,
+        ], axis=1)
+
+    def jacobians(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        c = self.c
+        i, w, p = x[:, 0], x[:, 1], u[:, 0]
+        A = np.zeros((x.shape[0], 4, 4))
+        A[:, 0, 0] = -c.R_m / c.L_m
+        A[:, 0, 1] = -c.K_m / c.L_m
+        A[:, 1, 0] = self.gain * c.K_m
+        A[:, 1, 1] = -self.gain * (c.r / c.K_r) * 2.0 * self.drag * w
+        A[:, 2, 1] = c.r / c.K_r
+        A[:, 3, 0] = (p * c.V_b + 2.0 * c.R_b * i) / 1000.0
+        B = np.zeros((x.shape[0], 4, 1))
+        B[:, 0, 0] = c.V_b / c.L_m
+        B[:, 3, 0] = i * c.V_b / 1000.0
+        return A, B
+
+
+def seed_pulse(N: int = 100, *, duration: float = 10.0) -> np.ndarray:
+    """The seed's initial voltage pulse on N ZOH intervals: ``p = 100/150`` on 1-1.9 s, else 0.
+
+    Interval k carries the pulse when its start time lies in [1, 1.9).
+
+    Returns
+    -------
+    ndarray, shape (N, 1)
+    """
+    start = np.arange(N) * (duration / N)
+    on = (start >= 1.0 - 1e-9) & (start < 1.9 - 1e-9)
+    return np.where(on, 100.0 / 150.0, 0.0)[:, None]
+
+
+def electric_car(
+    N: int = 100,
+    *,
+    distance: float = 100.0,
+    duration: float = 10.0,
+    current_limit: float = 150.0,
+    analytic_jacobians: bool = True,
+    **parameters: float,
+) -> Problem:
+    """The electric-car minimum-energy problem as a :class:`~seqcvx.Problem`.
+
+    Minimise ``e(T)`` subject to the car dynamics from rest, ``x(T) = distance``,
+    ``|i| <= current_limit`` at the nodes and ``|p| <= 1``.
+
+    Parameters
+    ----------
+    N : int
+        Number of ZOH intervals.
+    distance : float
+        Distance to cover [m], > 0.
+    duration : float
+        Time to cover it, T [s], > 0.
+    current_limit : float
+        Bound on the motor current [A], > 0.
+    analytic_jacobians : bool
+        Give the exact Jacobians to the problem (else complex step).
+    **parameters : float
+        Overrides of :class:`CarParameters` fields (``M=300.0``, ...).
+
+    Returns
+    -------
+    Problem
+        States ``(i, omega, x, e)``, control ``p``.
+    """
+    unknown = sorted(set(parameters) - set(PARAMETER_UNITS))
+    if unknown:
+        raise ProblemDefinitionError(
+            f"unknown car parameter(s) {unknown}; known: {sorted(PARAMETER_UNITS)}.")
+    for name, value in (("distance", distance), ("duration", duration),
+                        ("current_limit", current_limit)):
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise ProblemDefinitionError(f"'{name}' must be a finite positive number, got {value!r}.")
+    dynamics = _CarDynamics(CarParameters(**parameters))
+    speed = distance / duration
+    omega_scale = 2.0 * speed * dynamics.c.K_r / dynamics.c.r
+    return Problem(
+        dynamics, np.zeros(4), n_u=1, horizon=duration, N=N,
+        objective=lambda X, U: X[-1, 3],
+        constraints=lambda X, U: [X[-1, 2] == distance],
+        jacobians=dynamics.jacobians if analytic_jacobians else None,
+        x_bounds=([-current_limit, -np.inf, -np.inf, -np.inf],
+                  [current_limit, np.inf, np.inf, np.inf]),
+        u_bounds=([-1.0], [1.0]),
+        x_scale=[current_limit, omega_scale, distance, 0.001 * current_limit * dynamics.c.V_b],
+        u_scale=[1.0],
+        state_names=("i", "omega", "x", "e"),
+        control_names=("p",),
+        state_units=("A", "rad/s", "m", "kJ"),
+        control_units=("-",),
+        name="electric car",
+    )

@@ -1,0 +1,139 @@
+"""Outcome of a solve: :class:`Status`, one :class:`Iterate` per iteration, and :class:`Result`."""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .simulate import Simulation
+
+__all__ = ["Status", "Iterate", "Result"]
+
+
+class Status(enum.Enum):
+    """Why a solve ended.  Each member's value is its message.
+
+    Only :attr:`CONVERGED` is a success: the iteration stopped on a small step
+    with negligible virtual control *and* an independent re-simulation of the
+    controls agrees with the nodes.
+    """
+
+    CONVERGED = "converged: small step, no virtual control, re-simulation agrees with the nodes"
+    SIMULATION_MISMATCH = (
+        "the iteration converged but the re-simulation disagrees with the nodes; "
+        "increase 'substeps' or check the dynamics"
+    )
+    INFEASIBLE = (
+        "the problem appears infeasible: virtual control (dynamics defect) remains "
+        "after the iteration limit"
+    )
+    MAX_ITERATIONS = "iteration limit reached before the step became small"
+    SUBPROBLEM_FAILED = "the convex subproblem could not be solved, even with a tighter trust region"
+
+    @property
+    def message(self) -> str:
+        """The human-readable message of this status."""
+        return self.value
+
+
+@dataclass(frozen=True)
+class Iterate:
+    """Record of one successive-convexification iteration.
+
+    Attributes
+    ----------
+    iteration : int
+        Iteration number, starting at 1.
+    merit : float
+        Nonlinear merit of the candidate: objective + weight * sum |defects| (scaled).
+    model_cost : float
+        Value of the user's objective at the candidate (the convex model's cost).
+    virtual_control : float
+        Largest absolute scaled virtual control in the subproblem's solution.
+    defect : float
+        Largest absolute scaled nonlinear defect of the candidate.
+    step : float
+        Largest absolute scaled change of states or controls.
+    trust_weight : float
+        Proximal trust-region weight used in this subproblem.
+    rho : float
+        Ratio of actual to predicted merit reduction (``nan`` when not defined).
+    accepted : bool
+        Whether the candidate became the new reference.
+    solver_time : float
+        Wall time spent inside the convex solver for this subproblem [s].
+    """
+
+    iteration: int
+    merit: float
+    model_cost: float
+    virtual_control: float
+    defect: float
+    step: float
+    trust_weight: float
+    rho: float
+    accepted: bool
+    solver_time: float
+
+
+@dataclass
+class Result:
+    """Solution of a :class:`~seqcvx.Problem` by :func:`~seqcvx.solve`.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N + 1,)
+        Node times [s].
+    x : ndarray, shape (N + 1, n_x)
+        States at the nodes.
+    u : ndarray, shape (N, n_u)
+        Zero-order-hold controls, ``u[k]`` held on ``[t[k], t[k + 1])``.
+    cost : float
+        The user's objective at ``(x, u)``.
+    success : bool
+        True only for :attr:`Status.CONVERGED`.
+    status : Status
+        Why the solve ended.
+    message : str
+        ``status.message``, with details where there are any.
+    iterations : int
+        Number of subproblems solved.
+    history : list of Iterate
+        One record per iteration.
+    simulation : Simulation
+        Independent nonlinear re-simulation of ``u`` from ``x0``.
+    solver : str
+        Name of the convex solver used.
+    solve_time : float
+        Wall time of the whole :func:`~seqcvx.solve` call [s].
+    solver_time : float
+        Wall time spent inside the convex solver, summed over iterations [s].
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    cost: float
+    status: Status
+    message: str
+    iterations: int
+    history: list[Iterate]
+    simulation: Simulation
+    solver: str
+    solve_time: float
+    solver_time: float
+    success: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.success = self.status is Status.CONVERGED
+
+    def __repr__(self) -> str:
+        return (
+            f"Result(success={self.success}, status={self.status.name}, cost={float(self.cost):.8g}, "
+            f"iterations={self.iterations}, solve_time={self.solve_time:.3f} s, "
+            f"max_node_error={self.simulation.max_node_error:.3g})"
+        )

@@ -1,0 +1,238 @@
+"""The successive-convexification loop: :func:`solve`, the one place that decides a :class:`Status`."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .discretize import DERIVATIVES, Derivatives, discretize, rollout
+from .errors import ProblemDefinitionError
+from .problem import Problem
+from .result import Iterate, Result, Status
+from .simulate import check_controls, simulate
+from .subproblem import Subproblem, SubproblemSolution
+
+__all__ = ["solve", "Settings"]
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Options of :func:`solve`, validated on construction (see :func:`solve`)."""
+
+    max_iterations: int = 100
+    step_tol: float = 1e-6
+    optimality_tol: float = 1e-8
+    feasibility_tol: float = 1e-7
+    verify_tol: float = 1e-6
+    virtual_weight: float = 300.0
+    trust_weight: float = 10.0
+    trust_bounds: tuple[float, float] = (1e-3, 1e6)
+    derivatives: Derivatives = "variational"
+
+    def __post_init__(self) -> None:
+        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
+                or self.max_iterations < 1:
+            raise ProblemDefinitionError(
+                f"'max_iterations' must be an integer >= 1, got {self.max_iterations!r}.")
+        for name in ("step_tol", "optimality_tol", "feasibility_tol", "verify_tol", "virtual_weight", "trust_weight"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ProblemDefinitionError(f"'{name}' must be a finite positive number, got {value!r}.")
+        low, high = self.trust_bounds
+        if not (0 < low <= self.trust_weight <= high < math.inf):
+            raise ProblemDefinitionError(
+                f"'trust_bounds' must satisfy 0 < low <= trust_weight <= high < inf, "
+                f"got {self.trust_bounds} with trust_weight={self.trust_weight}.")
+        if self.derivatives not in DERIVATIVES:
+            raise ProblemDefinitionError(
+                f"'derivatives' must be one of {DERIVATIVES}, got {self.derivatives!r}.")
+
+
+def _initial_reference(problem: Problem, guess: Any) -> tuple[np.ndarray, np.ndarray]:
+    """Resolve an initial guess into node states (N + 1, n_x) and controls (N, n_u)."""
+    if guess is None:
+        guess = problem.initial_guess
+    if guess is None:
+        u = problem.default_controls()
+        return rollout(problem, u), u
+    if isinstance(guess, tuple) and len(guess) == 2:
+        x = np.asarray(guess[0], dtype=float)
+        u = check_controls(problem, guess[1], "initial_guess[1]")
+        if x.shape != (problem.N + 1, problem.n_x):
+            raise ProblemDefinitionError(
+                f"'initial_guess[0]' must have shape ({problem.N + 1}, {problem.n_x}), got {x.shape}.")
+        if not np.all(np.isfinite(x)):
+            raise ProblemDefinitionError("'initial_guess[0]' must be finite.")
+        if not np.allclose(x[0], problem.x0):
+            raise ProblemDefinitionError(
+                f"'initial_guess[0][0]' must equal x0 = {problem.x0}, got {x[0]}.")
+        return x.copy(), u
+    u = check_controls(problem, guess, "initial_guess")
+    return rollout(problem, u), u
+
+
+def _scaled_l1(problem: Problem, defect: np.ndarray) -> float:
+    return float(np.sum(np.abs(defect / problem.x_scale)))
+
+
+def _update_weight(rho: float, weight: float, bounds: tuple[float, float]) -> tuple[bool, float]:
+    """Proximal-weight rule: reject below 0.01; shrink the region (raise w) below 0.1;
+    keep below 0.8; else enlarge (lower w).  Returns (accepted, new weight)."""
+    if rho < 0.01:
+        accepted, factor = False, 2.0
+    elif rho < 0.1:
+        accepted, factor = True, 2.0
+    elif rho < 0.8:
+        accepted, factor = True, 1.0
+    else:
+        accepted, factor = True, 0.5
+    return accepted, float(np.clip(weight * factor, *bounds))
+
+
+def solve(
+    problem: Problem,
+    *,
+    solver: str = "clarabel",
+    initial_guess: Any = None,
+    max_iterations: int = 100,
+    step_tol: float = 1e-6,
+    optimality_tol: float = 1e-8,
+    feasibility_tol: float = 1e-7,
+    verify_tol: float = 1e-6,
+    virtual_weight: float = 300.0,
+    trust_weight: float = 10.0,
+    trust_bounds: tuple[float, float] = (1e-3, 1e6),
+    derivatives: Derivatives = "variational",
+) -> Result:
+    """Solve a :class:`~seqcvx.Problem` by successive convexification.
+
+    Each iteration linearises the dynamics about the reference, solves the
+    convex subproblem with a proximal trust region and an L1-penalised virtual
+    control, and judges the candidate by the ratio of actual to predicted
+    reduction of the nonlinear merit ``J + virtual_weight * sum |defect|``.
+    Success is declared only when an accepted step is small, the nonlinear
+    defects are negligible, and a ``solve_ivp`` re-simulation of the controls
+    agrees with the nodes.
+
+    Parameters
+    ----------
+    problem : Problem
+    solver : {"clarabel", "osqp"}
+        Convex solver for the subproblems.
+    initial_guess : array_like or pair, optional
+        Controls of shape (N, n_u) (states by forward simulation) or a pair
+        ``(x, u)`` of shapes (N + 1, n_x) and (N, n_u).  Defaults to
+        ``problem.initial_guess``, else the middle of the control bounds.
+    max_iterations : int
+        Largest number of subproblems solved.
+    step_tol : float
+        Converged when an accepted step's largest scaled change is below this,
+        or (see ``optimality_tol``) when the model predicts no further gain.
+    optimality_tol : float
+        Converged when the predicted merit reduction of an accepted step is
+        below ``optimality_tol * (1 + |merit|)`` (the model has nothing left to give).
+    feasibility_tol : float
+        Largest scaled nonlinear defect allowed at convergence.
+    verify_tol : float
+        Largest scaled difference between re-simulation and nodes for success.
+    virtual_weight : float
+        Weight of the exact L1 penalty on the virtual control (and the defects
+        in the merit); it must exceed the dynamics' multipliers in scaled units.
+    trust_weight : float
+        Initial proximal weight ``w`` of the trust region
+        ``(w / N) * (||dX||^2 + ||dU||^2)`` in scaled units.
+    trust_bounds : (float, float)
+        Limits of the adapted proximal weight.
+    derivatives : {"magnus", "variational"}
+        Midpoint Jacobians with a matrix exponential, or exact derivatives of
+        the Runge-Kutta flow (see :mod:`seqcvx.discretize`).
+
+    Returns
+    -------
+    Result
+    """
+    start = time.perf_counter()
+    settings = Settings(max_iterations=max_iterations, step_tol=step_tol,
+                        optimality_tol=optimality_tol,
+                        feasibility_tol=feasibility_tol, verify_tol=verify_tol,
+                        virtual_weight=virtual_weight, trust_weight=trust_weight,
+                        trust_bounds=tuple(trust_bounds), derivatives=derivatives)
+    x, u = _initial_reference(problem, initial_guess)
+    subproblem = Subproblem(problem, solver=solver, virtual_weight=settings.virtual_weight)
+
+    model = discretize(problem, x, u, derivatives=settings.derivatives)
+    cost, violation = subproblem.evaluate(x, u)
+    merit = cost + settings.virtual_weight * _scaled_l1(problem, model.defect)
+    # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
+    reference_feasible = violation <= 1e-9 * (1.0 + abs(cost))
+    weight = settings.trust_weight
+    history: list[Iterate] = []
+    status = Status.MAX_ITERATIONS
+    for iteration in range(1, settings.max_iterations + 1):
+        candidate = subproblem.solve(x, u, model, weight)
+        if not candidate.solved:
+            history.append(_record(iteration, candidate, np.nan, np.nan, weight, np.nan, False))
+            if weight >= settings.trust_bounds[1]:
+                status = Status.SUBPROBLEM_FAILED
+                break
+            weight = min(10.0 * weight, settings.trust_bounds[1])
+            continue
+        new_model = discretize(problem, candidate.x, candidate.u, derivatives=settings.derivatives)
+        defect_l1 = _scaled_l1(problem, new_model.defect)
+        new_merit = candidate.cost + settings.virtual_weight * defect_l1
+        predicted = merit - (candidate.cost + settings.virtual_weight * float(np.sum(np.abs(candidate.virtual))))
+        actual = merit - new_merit
+        negligible = settings.optimality_tol * (1.0 + abs(merit))
+        worst_defect = float(np.max(np.abs(new_model.defect / problem.x_scale)))
+        if not reference_feasible:
+            rho, accepted, next_weight = math.nan, True, weight
+        elif predicted <= negligible:
+            # Nothing left to gain within the model: accept unless the merit got worse.
+            rho, accepted, next_weight = math.nan, actual >= -negligible, weight
+        else:
+            rho = actual / predicted
+            accepted, next_weight = _update_weight(rho, weight, settings.trust_bounds)
+        history.append(_record(iteration, candidate, new_merit, worst_defect, weight, rho, accepted))
+        converged = (reference_feasible and accepted and worst_defect <= settings.feasibility_tol
+                     and (candidate.step <= settings.step_tol or predicted <= negligible))
+        weight = next_weight
+        if accepted:
+            x, u, model, merit, cost = candidate.x, candidate.u, new_model, new_merit, candidate.cost
+            reference_feasible = True
+        if converged:
+            status = Status.CONVERGED
+            break
+
+    if status is Status.MAX_ITERATIONS:
+        worst = float(np.max(np.abs(model.defect / problem.x_scale)))
+        if worst > settings.feasibility_tol:
+            status = Status.INFEASIBLE
+    simulation = simulate(problem, u, x_nodes=x)
+    message = status.message
+    if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
+        status = Status.SIMULATION_MISMATCH
+        message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
+    elif status is Status.INFEASIBLE:
+        defect = np.abs(model.defect / problem.x_scale)
+        k, j = np.unravel_index(np.argmax(defect), defect.shape)
+        message = (f"{status.message}: largest scaled defect {defect[k, j]:.3g} in state "
+                   f"{problem.state_names[j]} on interval {k} (t = {problem.t[k]:.4g} s)")
+    return Result(
+        t=problem.t, x=x, u=u, cost=cost, status=status, message=message,
+        iterations=len(history), history=history, simulation=simulation, solver=solver,
+        solve_time=time.perf_counter() - start,
+        solver_time=float(sum(h.solver_time for h in history)),
+    )
+
+
+def _record(iteration: int, candidate: SubproblemSolution, merit: float, defect: float,
+            weight: float, rho: float, accepted: bool) -> Iterate:
+    virtual = float(np.max(np.abs(candidate.virtual))) if candidate.solved else math.nan
+    return Iterate(iteration=iteration, merit=merit, model_cost=candidate.cost,
+                   virtual_control=virtual, defect=defect, step=candidate.step,
+                   trust_weight=weight, rho=rho, accepted=accepted,
+                   solver_time=candidate.solver_time)

@@ -1,0 +1,153 @@
+"""Independent nonlinear re-simulation of ZOH controls with ``scipy.integrate.solve_ivp``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from .errors import ProblemDefinitionError
+from .problem import Problem
+
+__all__ = ["Simulation", "simulate", "check_controls"]
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """A nonlinear re-simulation of piecewise-constant controls.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N + 1,)
+        Node times [s].
+    x : ndarray, shape (N + 1, n_x)
+        Simulated states at the nodes.
+    u : ndarray, shape (N, n_u)
+        The controls that were simulated.
+    t_fine : ndarray, shape (N * samples + 1,)
+        A fine time grid, ``samples`` points per interval.
+    x_fine : ndarray, shape (N * samples + 1, n_x)
+        Simulated states on ``t_fine`` (dense output between nodes).
+    node_error : ndarray, shape (N + 1, n_x) or None
+        ``x - x_nodes`` where nodes were given, else None.
+    terminal_error : ndarray, shape (n_x,)
+        ``x[-1] - x_nodes[-1]``; zeros when no nodes were given.
+    max_node_error : float
+        Largest ``|node_error| / x_scale`` over nodes and states (0 without nodes).
+    bound_violation : ndarray, shape (n_x,)
+        Largest violation of ``x_bounds`` on the fine grid, per state (0 = none).
+    """
+
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    t_fine: np.ndarray
+    x_fine: np.ndarray
+    node_error: np.ndarray | None
+    terminal_error: np.ndarray
+    max_node_error: float
+    bound_violation: np.ndarray
+    _segments: list[Any] = field(repr=False)
+
+    def __call__(self, t: Any) -> np.ndarray:
+        """Evaluate the simulated state at times ``t`` (scalar or shape (M,)).
+
+        Returns
+        -------
+        ndarray, shape (n_x,) or (M, n_x)
+        """
+        times = np.atleast_1d(np.asarray(t, dtype=float))
+        if np.any(times < self.t[0]) or np.any(times > self.t[-1]):
+            raise ValueError(f"'t' must lie in [{self.t[0]}, {self.t[-1]}].")
+        index = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self._segments) - 1)
+        out = np.array([self._segments[k](s) for k, s in zip(index, times)])
+        return out[0] if np.ndim(t) == 0 else out
+
+
+def check_controls(problem: Problem, u: Any, name: str = "u") -> np.ndarray:
+    """Return ``u`` as a finite float array of shape (N, n_u), or raise naming ``name``."""
+    u = np.asarray(u, dtype=float)
+    if problem.n_u == 1 and u.shape == (problem.N,):
+        u = u[:, None]
+    if u.shape != (problem.N, problem.n_u):
+        raise ProblemDefinitionError(
+            f"'{name}' must have shape ({problem.N}, {problem.n_u}), got {u.shape}."
+        )
+    if not np.all(np.isfinite(u)):
+        raise ProblemDefinitionError(f"'{name}' must be finite.")
+    return u
+
+
+def simulate(
+    problem: Problem,
+    u: Any,
+    *,
+    x_nodes: np.ndarray | None = None,
+    rtol: float = 1e-10,
+    atol: float = 1e-12,
+    samples: int = 10,
+) -> Simulation:
+    """Re-simulate the nonlinear dynamics from ``x0`` under ZOH controls.
+
+    Each interval is integrated separately with DOP853 so the control
+    discontinuities at the nodes cost no accuracy.
+
+    Parameters
+    ----------
+    problem : Problem
+    u : array_like, shape (N, n_u)
+        Controls, ``u[k]`` held on ``[t_k, t_{k+1})``.
+    x_nodes : ndarray, shape (N + 1, n_x), optional
+        Node states to compare against (for example a solution's ``x``).
+    rtol : float
+        Relative tolerance of ``solve_ivp``.
+    atol : float
+        Absolute tolerance of ``solve_ivp``, in scaled units (multiplied by ``x_scale``).
+    samples : int
+        Points per interval on the fine grid used for between-node checks.
+
+    Returns
+    -------
+    Simulation
+    """
+    u = check_controls(problem, u)
+    if x_nodes is not None:
+        x_nodes = np.asarray(x_nodes, dtype=float)
+        if x_nodes.shape != (problem.N + 1, problem.n_x):
+            raise ProblemDefinitionError(
+                f"'x_nodes' must have shape ({problem.N + 1}, {problem.n_x}), got {x_nodes.shape}."
+            )
+    t = problem.t
+    x = np.empty((problem.N + 1, problem.n_x))
+    x[0] = problem.x0
+    fine = np.linspace(0.0, 1.0, samples + 1)[:-1]
+    t_fine, x_fine, segments = [], [], []
+    for k in range(problem.N):
+        uk = u[k : k + 1]
+        sol = solve_ivp(
+            lambda _, y, uk=uk: problem.f(y[None, :], uk)[0],
+            (t[k], t[k + 1]), x[k], method="DOP853", rtol=rtol,
+            atol=atol * problem.x_scale, dense_output=True,
+        )
+        if not sol.success:
+            raise RuntimeError(f"re-simulation failed on interval {k}: {sol.message}")
+        x[k + 1] = sol.y[:, -1]
+        times = t[k] + fine * (t[k + 1] - t[k])
+        t_fine.append(times)
+        x_fine.append(sol.sol(times).T)
+        segments.append(sol.sol)
+    t_fine = np.concatenate(t_fine + [t[-1:]])
+    x_fine = np.concatenate(x_fine + [x[-1:]])
+    lower, upper = problem.x_bounds
+    bound_violation = np.max(np.fmax(lower - x_fine, x_fine - upper).clip(min=0.0), axis=0)
+    if x_nodes is None:
+        node_error, terminal, worst = None, np.zeros(problem.n_x), 0.0
+    else:
+        node_error = x - x_nodes
+        terminal = node_error[-1]
+        worst = float(np.max(np.abs(node_error) / problem.x_scale))
+    return Simulation(t=t, x=x, u=u, t_fine=t_fine, x_fine=x_fine, node_error=node_error,
+                      terminal_error=terminal, max_node_error=worst,
+                      bound_violation=bound_violation, _segments=segments)
