@@ -8,13 +8,16 @@ classical Runge-Kutta 4 steps, all intervals at once.  The linear model
 
 uses one of two derivative choices:
 
-``"magnus"`` (default)
+``"magnus"``
     ``A, B`` of ``f`` at the interval's midpoint on the propagated reference,
     discretised exactly by one augmented matrix exponential per interval,
     ``expm([[A, B], [0, 0]] dt) = [[A_d, B_d], [0, I]]`` (second-order Magnus).
-``"variational"``
+``"variational"`` (the default of :func:`~seqcvx.solve`)
     The exact derivatives of the Runge-Kutta flow itself (the variational
-    equations integrated by the same scheme).
+    equations integrated by the same scheme).  The iteration then converges
+    to the exact optimum of the discretised problem; with ``"magnus"`` it
+    converges to a feasible point slightly above it (6.5e-6 relative on the
+    car at N = 100) and needs more iterations.
 
 Either way the affine term comes from the nonlinear flow, so a converged
 reference satisfies the nonlinear dynamics at the nodes.
@@ -121,10 +124,11 @@ def _variational_flow(
     h = problem.dt / problem.substeps
     Sx = np.broadcast_to(np.eye(n), (K, n, n)).copy()
     Su = np.zeros((K, n, problem.n_u))
+    weights = (1.0, 2.0, 2.0, 1.0)
     for _ in range(problem.substeps):
         y, Yx, Yu = x, Sx, Su
         ks, kxs, kus = [], [], []
-        for a, weight in ((0.0, 1.0), (0.5, 2.0), (0.5, 2.0), (1.0, 1.0)):
+        for a in (0.0, 0.5, 0.5, 1.0):
             if ks:
                 y = x + a * h * ks[-1]
                 Yx = Sx + a * h * kxs[-1]
@@ -133,10 +137,9 @@ def _variational_flow(
             ks.append(problem.f(y, u))
             kxs.append(A @ Yx)
             kus.append(A @ Yu + B)
-        weights = (1.0, 2.0, 2.0, 1.0)
-        x = x + (h / 6.0) * sum(w * k for w, k in zip(weights, ks))
-        Sx = Sx + (h / 6.0) * sum(w * k for w, k in zip(weights, kxs))
-        Su = Su + (h / 6.0) * sum(w * k for w, k in zip(weights, kus))
+        x = x + (h / 6.0) * sum(w * k for w, k in zip(weights, ks, strict=True))
+        Sx = Sx + (h / 6.0) * sum(w * k for w, k in zip(weights, kxs, strict=True))
+        Su = Su + (h / 6.0) * sum(w * k for w, k in zip(weights, kus, strict=True))
     return x, Sx, Su
 
 
@@ -152,7 +155,7 @@ def _magnus_matrices(problem: Problem, middle: np.ndarray, u: np.ndarray) -> tup
 
 
 def discretize(
-    problem: Problem, x: np.ndarray, u: np.ndarray, *, derivatives: Derivatives = "magnus"
+    problem: Problem, x: np.ndarray, u: np.ndarray, *, derivatives: Derivatives = "variational"
 ) -> Discretization:
     """Linearise the dynamics about a reference trajectory, every interval at once.
 

@@ -67,10 +67,10 @@ def _scale(value: Any, name: str, bounds: tuple[np.ndarray, np.ndarray]) -> np.n
     return scale
 
 
-def _names(value: Sequence[str] | None, name: str, size: int, stem: str) -> tuple[str, ...]:
-    """Validate a sequence of ``size`` labels, defaulting to ``stem0, stem1, ...``."""
+def _names(value: Sequence[str] | None, name: str, size: int, stem: str | None) -> tuple[str, ...]:
+    """Validate a sequence of ``size`` labels, defaulting to ``stem0, stem1, ...`` (or empty strings)."""
     if value is None:
-        return tuple(f"{stem}{j}" for j in range(size))
+        return tuple("" if stem is None else f"{stem}{j}" for j in range(size))
     labels = tuple(str(v) for v in value)
     if len(labels) != size:
         raise ProblemDefinitionError(f"'{name}' must have {size} entries, got {len(labels)}.")
@@ -208,8 +208,8 @@ class Problem:
         self.substeps = int(substeps)
         self.state_names = _names(state_names, "state_names", self.n_x, "x")
         self.control_names = _names(control_names, "control_names", self.n_u, "u")
-        self.state_units = _names(state_units, "state_units", self.n_x, "")
-        self.control_units = _names(control_units, "control_units", self.n_u, "")
+        self.state_units = _names(state_units, "state_units", self.n_x, None)
+        self.control_units = _names(control_units, "control_units", self.n_u, None)
         self.name = str(name)
         self._check_dynamics()
 
@@ -224,11 +224,14 @@ class Problem:
         return np.linspace(0.0, self.horizon, self.N + 1)
 
     def default_controls(self) -> np.ndarray:
-        """Controls at the middle of their bounds (0 where a bound is infinite), shape (N, n_u)."""
+        """Controls at the middle of their bounds, shape (N, n_u).
+
+        An infinite bound is replaced by 0 (or by the finite bound, if that lies beyond 0).
+        """
         lower, upper = self.u_bounds
-        middle = np.where(np.isfinite(lower) & np.isfinite(upper), 0.5 * (lower + upper), 0.0)
-        middle = np.where(np.isfinite(lower) & ~np.isfinite(upper), lower, middle)
-        middle = np.where(~np.isfinite(lower) & np.isfinite(upper), upper, middle)
+        low = np.where(np.isfinite(lower), lower, np.minimum(upper, 0.0))
+        high = np.where(np.isfinite(upper), upper, np.maximum(lower, 0.0))
+        middle = np.where(np.isfinite(low) & np.isfinite(high), 0.5 * (low + high), 0.0)
         return np.tile(middle, (self.N, 1))
 
     def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -301,6 +304,9 @@ class Problem:
                 "complex-step differentiation failed: 'dynamics' dropped the imaginary part "
                 "(avoid float() and np.abs); give 'jacobians' instead."
             )
+        if not np.all(np.isfinite(dx)):
+            raise DynamicsError("'dynamics' returned a non-finite value during complex-step "
+                                "differentiation.")
         d = (dx.imag / _COMPLEX_STEP).reshape(n, K, self.n_x).transpose(1, 2, 0)
         return d[:, :, : self.n_x], d[:, :, self.n_x:]
 

@@ -28,8 +28,8 @@ class Status(enum.Enum):
         "increase 'substeps' or check the dynamics"
     )
     INFEASIBLE = (
-        "the problem appears infeasible: virtual control (dynamics defect) remains "
-        "after the iteration limit"
+        "the problem appears infeasible: the virtual control (dynamics defect) "
+        "stopped decreasing before the iteration limit"
     )
     MAX_ITERATIONS = "iteration limit reached before the step became small"
     SUBPROBLEM_FAILED = "the convex subproblem could not be solved, even with a tighter trust region"
@@ -66,6 +66,8 @@ class Iterate:
         Whether the candidate became the new reference.
     solver_time : float
         Wall time spent inside the convex solver for this subproblem [s].
+    subproblem_status : str
+        The convex solver's status, as cvxpy reports it (``"optimal"``, ...).
     """
 
     iteration: int
@@ -78,6 +80,7 @@ class Iterate:
     rho: float
     accepted: bool
     solver_time: float
+    subproblem_status: str
 
 
 @dataclass

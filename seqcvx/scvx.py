@@ -192,7 +192,8 @@ def solve(
             rho, accepted, next_weight = math.nan, True, weight
         elif predicted <= negligible:
             # Nothing left to gain within the model: accept unless the merit got worse.
-            rho, accepted, next_weight = math.nan, actual >= -negligible, weight
+            rho, accepted = math.nan, actual >= -negligible
+            next_weight = weight if accepted else min(2.0 * weight, settings.trust_bounds[1])
         else:
             rho = actual / predicted
             accepted, next_weight = _update_weight(rho, weight, settings.trust_bounds)
@@ -207,19 +208,17 @@ def solve(
             status = Status.CONVERGED
             break
 
-    if status is Status.MAX_ITERATIONS:
-        worst = float(np.max(np.abs(model.defect / problem.x_scale)))
-        if worst > settings.feasibility_tol:
-            status = Status.INFEASIBLE
+    if status is Status.MAX_ITERATIONS and _defect_stalled(history, settings.feasibility_tol):
+        status = Status.INFEASIBLE
     simulation = simulate(problem, u, x_nodes=x)
     message = status.message
     if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
         status = Status.SIMULATION_MISMATCH
         message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
-    elif status is Status.INFEASIBLE:
+    elif status in (Status.INFEASIBLE, Status.MAX_ITERATIONS):
         defect = np.abs(model.defect / problem.x_scale)
         k, j = np.unravel_index(np.argmax(defect), defect.shape)
-        message = (f"{status.message}: largest scaled defect {defect[k, j]:.3g} in state "
+        message = (f"{status.message}; largest scaled defect {defect[k, j]:.3g} in state "
                    f"{problem.state_names[j]} on interval {k} (t = {problem.t[k]:.4g} s)")
     return Result(
         t=problem.t, x=x, u=u, cost=cost, status=status, message=message,
@@ -229,10 +228,19 @@ def solve(
     )
 
 
+def _defect_stalled(history: list[Iterate], tolerance: float, window: int = 10) -> bool:
+    """True when the accepted iterates' defect stays above ``tolerance`` and has not halved
+    over the last ``window`` of them: the virtual control cannot be driven to zero."""
+    defects = [h.defect for h in history if h.accepted]
+    if len(defects) < window or defects[-1] <= tolerance:
+        return False
+    return defects[-1] > 0.5 * defects[-window]
+
+
 def _record(iteration: int, candidate: SubproblemSolution, merit: float, defect: float,
             weight: float, rho: float, accepted: bool) -> Iterate:
     virtual = float(np.max(np.abs(candidate.virtual))) if candidate.solved else math.nan
     return Iterate(iteration=iteration, merit=merit, model_cost=candidate.cost,
                    virtual_control=virtual, defect=defect, step=candidate.step,
                    trust_weight=weight, rho=rho, accepted=accepted,
-                   solver_time=candidate.solver_time)
+                   solver_time=candidate.solver_time, subproblem_status=candidate.status)

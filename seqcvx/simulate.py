@@ -62,7 +62,7 @@ class Simulation:
         if np.any(times < self.t[0]) or np.any(times > self.t[-1]):
             raise ValueError(f"'t' must lie in [{self.t[0]}, {self.t[-1]}].")
         index = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self._segments) - 1)
-        out = np.array([self._segments[k](s) for k, s in zip(index, times)])
+        out = np.array([self._segments[k](s) for k, s in zip(index, times, strict=True)])
         return out[0] if np.ndim(t) == 0 else out
 
 

@@ -16,6 +16,7 @@ trust weight.  ``A_k, B_k, d_k, x_ref, u_ref, w`` are cvxpy Parameters.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,8 +32,8 @@ __all__ = ["SOLVERS", "Subproblem", "SubproblemSolution", "available_solvers"]
 #: Back-ends by name: the cvxpy solver and the options passed to it.
 SOLVERS: dict[str, tuple[str, dict[str, Any]]] = {
     "clarabel": ("CLARABEL", {}),
-    "osqp": ("OSQP", {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 50_000,
-                      "polish": True, "scaling": 10}),
+    "osqp": ("OSQP", {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 200_000,
+                      "polishing": True, "scaling": 10}),
 }
 _SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
 
@@ -243,7 +244,10 @@ class Subproblem:
         self.weight.value = trust_weight
         start = time.perf_counter()
         try:
-            self.cvxpy_problem.solve(solver=self._cvxpy_solver, warm_start=True, **self._options)
+            with warnings.catch_warnings():
+                # An inaccurate solution is reported through its status, and judged by the ratio test.
+                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+                self.cvxpy_problem.solve(solver=self._cvxpy_solver, warm_start=True, **self._options)
             status = self.cvxpy_problem.status
         except cp.error.SolverError as exc:
             status = f"solver error: {exc}"

@@ -1,5 +1,6 @@
-"""Ready-made problems."""
+"""Ready-made problems: the electric car (the flagship) and the Van der Pol oscillator."""
 
-from .electric_car import CarParameters, electric_car, seed_pulse
+from .car import SEED_PANELS, CarParameters, electric_car, seed_pulse
+from .oscillator import van_der_pol
 
-__all__ = ["CarParameters", "electric_car", "seed_pulse"]
+__all__ = ["SEED_PANELS", "CarParameters", "electric_car", "seed_pulse", "van_der_pol"]

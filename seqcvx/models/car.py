@@ -9,15 +9,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
 
-import cvxpy as cp
 import numpy as np
 
 from ..errors import ProblemDefinitionError
 from ..problem import Problem
 
-__all__ = ["CarParameters", "PARAMETER_UNITS", "electric_car", "seed_pulse"]
+__all__ = ["CarParameters", "PARAMETER_UNITS", "SEED_PANELS", "electric_car", "seed_pulse"]
+
+#: The seed document's figure layout: p; i and omega; x; e (for :func:`seqcvx.plots.plot_panels`).
+SEED_PANELS: tuple[tuple[str, ...], ...] = (("p",), ("i", "omega"), ("x",), ("e",))
 
 #: Unit and meaning of every car parameter.
 PARAMETER_UNITS: dict[str, tuple[str, str]] = {
@@ -129,6 +130,7 @@ def electric_car(
     duration: float = 10.0,
     current_limit: float = 150.0,
     analytic_jacobians: bool = True,
+    substeps: int | None = None,
     **parameters: float,
 ) -> Problem:
     """The electric-car minimum-energy problem as a :class:`~seqcvx.Problem`.
@@ -148,6 +150,8 @@ def electric_car(
         Bound on the motor current [A], > 0.
     analytic_jacobians : bool
         Give the exact Jacobians to the problem (else complex step).
+    substeps : int, optional
+        Runge-Kutta steps per interval (see :class:`~seqcvx.Problem`).
     **parameters : float
         Overrides of :class:`CarParameters` fields (``M=300.0``, ...).
 
@@ -177,6 +181,7 @@ def electric_car(
         u_bounds=([-1.0], [1.0]),
         x_scale=[current_limit, omega_scale, distance, 0.001 * current_limit * dynamics.c.V_b],
         u_scale=[1.0],
+        substeps=substeps,
         state_names=("i", "omega", "x", "e"),
         control_names=("p",),
         state_units=("A", "rad/s", "m", "kJ"),

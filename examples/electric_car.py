@@ -1,0 +1,128 @@
+"""Electric car: the seed's voltage pulse, then the minimum-energy solution, checked by re-simulation.
+
+Usage::
+
+    python examples/electric_car.py [--nodes N] [--solver clarabel|osqp] [--out DIR]
+
+Prints the pulse's outcome, a summary of the solve and an independent
+re-simulation check of the optimal controls, and saves three figures in DIR.
+Exits with status 0 only if the solve succeeded and a fresh re-simulation
+confirms the energy to 1e-6 kJ and the final position to 1e-6 m.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+
+import seqcvx  # noqa: E402
+from seqcvx.models import SEED_PANELS, electric_car, seed_pulse  # noqa: E402
+from seqcvx.plots import plot_convergence, plot_panels  # noqa: E402
+
+DISTANCE = 100.0  # [m]
+DURATION = 10.0  # [s]
+ENERGY_TOL = 1e-6  # [kJ]
+POSITION_TOL = 1e-6  # [m]
+CURRENT, SPEED, X, E = range(4)  # state indices: i, omega, x, e
+
+
+def _parse(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--nodes", type=int, default=100, metavar="N",
+                        help="number of ZOH intervals (default: 100)")
+    parser.add_argument("--solver", choices=("clarabel", "osqp"), default="clarabel",
+                        help="convex solver for the subproblems (default: clarabel)")
+    parser.add_argument("--out", type=Path, default=Path("out"), metavar="DIR",
+                        help="directory for the figures (default: out/)")
+    args = parser.parse_args(argv)
+    if args.nodes < 1:
+        parser.error("--nodes must be >= 1")
+    return args
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=120)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the example; return the process exit status (0 = verified optimum)."""
+    args = _parse(argv)
+    N = args.nodes
+    problem = electric_car(N, distance=DISTANCE, duration=DURATION)
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    # 1. The seed's pulse.
+    pulse = seqcvx.simulate(problem, seed_pulse(N, duration=DURATION))
+    current = pulse.x_fine[:, CURRENT]
+    print(f"Seed pulse (N = {N}):")
+    print(f"  x(T)          = {pulse.x[-1, X]:12.6f} m   (target {DISTANCE:g} m)")
+    print(f"  e(T)          = {pulse.x[-1, E]:12.6f} kJ")
+    print(f"  peak current  = {current.max():12.6f} A   (min {current.min():.6f} A; "
+          f"limit ±{problem.x_bounds[1][CURRENT]:g} A)")
+
+    # 2. The minimum-energy solution.
+    result = seqcvx.solve(problem, solver=args.solver)
+    print(f"\nSolve ({result.solver}):")
+    print(f"  status        : {result.status.name}: {result.message}")
+    print(f"  energy e(T)   = {result.x[-1, E]:.9f} kJ (at the nodes)")
+    print(f"  iterations    = {result.iterations}")
+    print(f"  wall time     = {result.solve_time:.3f} s "
+          f"({result.solver_time:.3f} s inside the convex solver)")
+
+    # 3. Independent check: a fresh re-simulation of the optimal controls.
+    fresh = seqcvx.simulate(problem, result.u)
+    e_sim, x_sim = fresh.x[-1, E], fresh.x[-1, X]
+    e_diff, x_diff = e_sim - result.x[-1, E], x_sim - result.x[-1, X]
+    x_miss = x_sim - DISTANCE
+    i_max = float(np.max(np.abs(fresh.x_fine[:, CURRENT])))
+    p_max = float(np.max(np.abs(result.u)))
+    print("\nRe-simulation check (fresh solve_ivp of the optimal controls):")
+    print(f"  e(T)          = {e_sim:.9f} kJ   (minus nodes: {e_diff:+.3e} kJ)")
+    print(f"  x(T)          = {x_sim:.9f} m    (minus nodes: {x_diff:+.3e} m, "
+          f"minus target: {x_miss:+.3e} m)")
+    limit = problem.x_bounds[1][CURRENT]
+    note = (f"; exceeds it by {i_max - limit:.3g} A between nodes, the bound holds at the nodes only"
+            if i_max > limit else "")
+    print(f"  max |i|       = {i_max:.6f} A on the fine grid (limit {limit:g} A{note})")
+    print(f"  max |p|       = {p_max:.6f}")
+
+    # 4. Figures.
+    paths = [
+        _save(plot_panels(problem, pulse, panels=SEED_PANELS,
+                          title=f"Electric car: seed pulse (N = {N})"),
+              args.out / "electric_car_pulse.png"),
+        _save(plot_panels(problem, fresh, panels=SEED_PANELS, x_nodes=result.x,
+                          title=f"Electric car: minimum energy e(T) = {result.x[-1, E]:.6f} kJ "
+                                f"(N = {N}, {result.solver})"),
+              args.out / "electric_car_optimum.png"),
+        _save(plot_convergence(result), args.out / "electric_car_convergence.png"),
+    ]
+    print("\nFigures:")
+    for path in paths:
+        print(f"  {path}")
+
+    if not result.success:
+        print(f"FAILED: the solve did not succeed ({result.status.name}).")
+        return 1
+    if not abs(e_diff) <= ENERGY_TOL:
+        print(f"FAILED: re-simulated energy differs from the nodes by {e_diff:.3e} kJ "
+              f"(> {ENERGY_TOL:g} kJ).")
+        return 1
+    if not (abs(x_diff) <= POSITION_TOL and abs(x_miss) <= POSITION_TOL):
+        print(f"FAILED: re-simulated x(T) differs from the nodes by {x_diff:.3e} m and from the "
+              f"target by {x_miss:.3e} m (> {POSITION_TOL:g} m).")
+        return 1
+    print("OK: optimum confirmed by re-simulation.")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,258 @@
+"""Matplotlib figures of simulations, solutions and convergence histories.
+
+Every function returns a new :class:`matplotlib.figure.Figure`, created
+without pyplot (so nothing is registered with a GUI backend, nothing needs
+closing and ``plt.show()`` is never called); save it with ``fig.savefig(path)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from .problem import Problem
+
+if TYPE_CHECKING:
+    from .result import Result
+    from .simulate import Simulation
+
+__all__ = ["plot_panels", "plot_result", "plot_convergence"]
+
+_BOUND_STYLE = {"color": "0.5", "linestyle": "--", "linewidth": 1.0}
+#: Legends sit to the right of the axes so they never hide a curve.
+_LEGEND = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "fontsize": "small", "borderaxespad": 0.0}
+
+
+def _label(name: str, unit: str) -> str:
+    return f"{name} [{unit}]" if unit else name
+
+
+def _normalise_panels(panels: Sequence[Sequence[str]] | Sequence[str]) -> list[tuple[str, ...]]:
+    """Turn ``panels`` into a list of name tuples; a bare string is a one-name panel."""
+    if isinstance(panels, str):
+        raise ValueError(f"'panels' must be a sequence of panels, e.g. [({panels!r},)], not a string.")
+    result = []
+    for k, panel in enumerate(panels):
+        names = (panel,) if isinstance(panel, str) else tuple(panel)
+        if not names:
+            raise ValueError(f"panel {k} of 'panels' names nothing.")
+        result.append(tuple(str(name) for name in names))
+    if not result:
+        raise ValueError("'panels' must contain at least one panel.")
+    return result
+
+
+def _draw_bounds(ax: Axes, name: str, lower: float, upper: float) -> None:
+    """Dashed grey horizontal lines at the finite bounds (one legend entry per variable)."""
+    first = True
+    for value in (lower, upper):
+        if math.isfinite(value):
+            ax.axhline(value, label=f"{name} bounds" if first else f"_{name} bound", **_BOUND_STYLE)
+            first = False
+
+
+def plot_panels(
+    problem: Problem,
+    simulation: Simulation,
+    *,
+    panels: Sequence[Sequence[str]],
+    title: str | None = None,
+    x_nodes: np.ndarray | None = None,
+) -> Figure:
+    """Stacked panels of states and controls against time.
+
+    Controls are drawn as zero-order-hold steps; states as the dense curve of
+    the re-simulation (``simulation.t_fine``, ``simulation.x_fine``), with
+    markers at the nodes when ``x_nodes`` is given.  Finite bounds from
+    ``problem.x_bounds`` and ``problem.u_bounds`` are dashed grey lines.
+
+    Parameters
+    ----------
+    problem : Problem
+        Supplies names, units, bounds and the node times.
+    simulation : Simulation
+        A re-simulation of ``problem`` (from :func:`~seqcvx.simulate`).
+    panels : sequence of sequence of str
+        One entry per panel, top to bottom, each naming the states and/or
+        controls drawn in it, e.g. ``[("p",), ("i", "omega"), ("x",), ("e",)]``.
+        A bare string is taken as a one-name panel.  Names are looked up among
+        the states first, then the controls.
+    title : str, optional
+        Figure title; defaults to ``problem.name``.
+    x_nodes : ndarray, shape (N + 1, n_x), optional
+        Node states (for example a solution's ``x``) marked on the state curves.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per panel, sharing the time axis.
+
+    Raises
+    ------
+    ValueError
+        If a panel names something that is neither a state nor a control, if
+        ``panels`` is empty, or if the shapes of ``simulation`` or ``x_nodes``
+        do not match ``problem``.
+    """
+    layout = _normalise_panels(panels)
+    states = {name: j for j, name in enumerate(problem.state_names)}
+    controls = {name: j for j, name in enumerate(problem.control_names)}
+    for names in layout:
+        for name in names:
+            if name not in states and name not in controls:
+                raise ValueError(
+                    f"unknown name {name!r} in 'panels': not a state {list(problem.state_names)} "
+                    f"nor a control {list(problem.control_names)}."
+                )
+    t = np.asarray(simulation.t, dtype=float)
+    u = np.asarray(simulation.u, dtype=float)
+    if t.shape != (problem.N + 1,) or u.shape != (problem.N, problem.n_u):
+        raise ValueError(
+            f"'simulation' does not match the problem: t {t.shape} and u {u.shape}, expected "
+            f"({problem.N + 1},) and ({problem.N}, {problem.n_u})."
+        )
+    if x_nodes is not None:
+        x_nodes = np.asarray(x_nodes, dtype=float)
+        if x_nodes.shape != (problem.N + 1, problem.n_x):
+            raise ValueError(
+                f"'x_nodes' must have shape ({problem.N + 1}, {problem.n_x}), got {x_nodes.shape}."
+            )
+
+    fig = Figure(figsize=(10.0, 1.0 + 2.1 * len(layout)))
+    axes = fig.subplots(len(layout), 1, sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    u_step = np.vstack([u, u[-1:]])  # repeat the last value so the final interval is drawn
+    for ax, names in zip(axes, layout, strict=True):
+        for name in names:
+            if name in states:
+                j = states[name]
+                label = _label(name, problem.state_units[j])
+                (line,) = ax.plot(simulation.t_fine, simulation.x_fine[:, j], label=label)
+                if x_nodes is not None:
+                    ax.plot(t, x_nodes[:, j], "o", markersize=3, color=line.get_color(),
+                            label=f"{label} (nodes)")
+                _draw_bounds(ax, name, problem.x_bounds[0][j], problem.x_bounds[1][j])
+            else:
+                j = controls[name]
+                label = _label(name, problem.control_units[j])
+                ax.step(t, u_step[:, j], where="post", label=label)
+                _draw_bounds(ax, name, problem.u_bounds[0][j], problem.u_bounds[1][j])
+        ax.set_ylabel(", ".join(
+            _label(n, problem.state_units[states[n]] if n in states
+                   else problem.control_units[controls[n]]) for n in names))
+        ax.grid(True, alpha=0.4)
+        ax.legend(**_LEGEND)
+    axes[-1].set_xlabel("Time [s]")
+    axes[-1].set_xlim(t[0], t[-1])
+    fig.suptitle(problem.name if title is None else title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_result(
+    result: Result,
+    problem: Problem,
+    *,
+    panels: Sequence[Sequence[str]] | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Plot a solution: its re-simulation, with the solution's nodes marked.
+
+    Parameters
+    ----------
+    result : Result
+        A solution from :func:`~seqcvx.solve`.
+    problem : Problem
+        The problem that was solved.
+    panels : sequence of sequence of str, optional
+        As in :func:`plot_panels`; by default one panel per control, then one
+        per state.
+    title : str, optional
+        Figure title; defaults to the problem name, the cost and the status.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if panels is None:
+        panels = [(name,) for name in problem.control_names] + [(name,) for name in problem.state_names]
+    if title is None:
+        title = f"{problem.name}: cost {float(result.cost):.6g} ({result.status.name.lower()})"
+    return plot_panels(problem, result.simulation, panels=panels, title=title, x_nodes=result.x)
+
+
+def _positive(values: np.ndarray) -> np.ndarray:
+    """Values for a log axis: non-positive and non-finite entries become NaN (gaps)."""
+    return np.where(np.isfinite(values) & (values > 0), values, np.nan)
+
+
+def plot_convergence(result: Result) -> Figure:
+    """Convergence history of a solve, one point per iteration, on log scales.
+
+    Four panels against the iteration number: the merit's distance to the
+    final merit ``|merit - final merit|`` (the final merit is that of the last
+    accepted iterate, so its own point is a gap), the largest virtual control
+    together with the largest nonlinear defect, the step, and the proximal
+    trust weight.  Rejected iterations are marked with red crosses; iterations
+    whose subproblem failed (NaN entries) are gaps in the curves and marked by
+    dotted vertical lines.
+
+    Parameters
+    ----------
+    result : Result
+        A result from :func:`~seqcvx.solve`.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Four axes; in each, the first line holds one point per iteration.
+    """
+    history = result.history
+    it = np.array([h.iteration for h in history], dtype=float)
+    merit = np.array([h.merit for h in history], dtype=float)
+    accepted = np.array([h.accepted for h in history], dtype=bool)
+    failed = ~np.isfinite(merit)
+    good = accepted & ~failed
+    final = merit[good][-1] if good.any() else (np.nanmin(merit) if (~failed).any() else np.nan)
+    series = [
+        ("|merit - final merit|", [("merit gap", np.abs(merit - final))]),
+        ("virtual control,\ndefect (scaled)", [
+            ("virtual control", np.array([h.virtual_control for h in history], dtype=float)),
+            ("nonlinear defect", np.array([h.defect for h in history], dtype=float)),
+        ]),
+        ("step (scaled)", [("step", np.array([h.step for h in history], dtype=float))]),
+        ("trust weight", [("trust weight", np.array([h.trust_weight for h in history], dtype=float))]),
+    ]
+    fig = Figure(figsize=(10.0, 9.0))
+    axes = fig.subplots(len(series), 1, sharex=True)
+    rejected = ~accepted & ~failed
+    for ax, (ylabel, lines) in zip(axes, series, strict=True):
+        for k, (label, values) in enumerate(lines):
+            shown = _positive(values)
+            ax.plot(it, shown, marker="o" if k == 0 else "s", markersize=3,
+                    linestyle="-" if k == 0 else ":", label=label)
+            if k == 0 and rejected.any():
+                ax.plot(it[rejected], shown[rejected], "x", color="tab:red", markersize=7,
+                        markeredgewidth=1.5, label="rejected")
+        first_failure = True
+        for x in it[failed]:
+            ax.axvline(x, color="tab:red", linestyle=":", linewidth=1.0,
+                       label="subproblem failed" if first_failure else "_failed")
+            first_failure = False
+        if np.any(np.isfinite(np.concatenate([_positive(v) for _, v in lines]))):
+            ax.set_yscale("log")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.4)
+        ax.legend(**_LEGEND)
+    axes[-1].set_xlabel("Iteration")
+    if len(it):
+        axes[-1].set_xlim(0.5, it[-1] + 0.5)
+    fig.suptitle(f"Convergence ({result.solver}): {result.status.name.lower()}, "
+                 f"{result.iterations} iterations")
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,170 @@
+"""Figures of :mod:`seqcvx.plots` (what is drawn, not how it looks) and the electric-car example."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.util
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+import seqcvx  # noqa: E402
+from seqcvx.models import SEED_PANELS  # noqa: E402
+from seqcvx.plots import plot_convergence, plot_panels, plot_result  # noqa: E402
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "electric_car.py"
+
+
+@pytest.fixture(scope="module")
+def car():
+    problem = seqcvx.electric_car(30)
+    result = seqcvx.solve(problem)
+    assert result.success, result.message
+    return problem, result
+
+
+def _labels(ax) -> list[str]:
+    return [line.get_label() for line in ax.get_lines()]
+
+
+def _legend_texts(ax) -> list[str]:
+    legend = ax.get_legend()
+    assert legend is not None
+    return [text.get_text() for text in legend.get_texts()]
+
+
+def _bound_levels(ax) -> set[float]:
+    """Levels of the dashed horizontal lines (the bounds) in an axes."""
+    levels = set()
+    for line in ax.get_lines():
+        y = np.asarray(line.get_ydata(), dtype=float)
+        if line.get_linestyle() == "--" and y.size and np.all(y == y[0]):
+            levels.add(float(y[0]))
+    return levels
+
+
+def test_seed_panels_constant():
+    assert SEED_PANELS == (("p",), ("i", "omega"), ("x",), ("e",))
+
+
+def test_plot_panels_draws_named_lines_and_bounds(car):
+    problem, result = car
+    fig = plot_panels(problem, result.simulation, panels=SEED_PANELS, title="car", x_nodes=result.x)
+    assert isinstance(fig, Figure)
+    axes = fig.get_axes()
+    assert len(axes) == len(SEED_PANELS)
+    p_ax, iw_ax, x_ax, e_ax = axes
+
+    for ax, expected in ((p_ax, ["p [-]"]), (iw_ax, ["i [A]", "omega [rad/s]"]),
+                         (x_ax, ["x [m]"]), (e_ax, ["e [kJ]"])):
+        for label in expected:
+            assert label in _labels(ax)
+            assert label in _legend_texts(ax)
+        assert ax.xaxis.get_gridlines()[0].get_visible()
+
+    # Bounds: +-150 A on the current panel, +-1 on p, none on x and e.
+    assert _bound_levels(iw_ax) == {-150.0, 150.0}
+    assert _bound_levels(p_ax) == {-1.0, 1.0}
+    assert _bound_levels(x_ax) == set() and _bound_levels(e_ax) == set()
+
+    # States: the dense re-simulated curve plus node markers; controls: a post-step.
+    lines = {line.get_label(): line for line in iw_ax.get_lines()}
+    np.testing.assert_allclose(lines["i [A]"].get_xdata(), result.simulation.t_fine)
+    np.testing.assert_allclose(lines["i [A]"].get_ydata(), result.simulation.x_fine[:, 0])
+    np.testing.assert_allclose(lines["i [A] (nodes)"].get_ydata(), result.x[:, 0])
+    step = {line.get_label(): line for line in p_ax.get_lines()}["p [-]"]
+    assert step.get_drawstyle() == "steps-post"
+    np.testing.assert_allclose(step.get_ydata()[:-1], result.u[:, 0])
+
+    assert axes[-1].get_xlabel() == "Time [s]"
+    assert fig.get_suptitle() == "car"
+
+
+def test_plot_panels_without_nodes_has_no_markers(car):
+    problem, result = car
+    fig = plot_panels(problem, seqcvx.simulate(problem, result.u), panels=[("i",), "p"])
+    assert len(fig.get_axes()) == 2
+    assert not any("(nodes)" in label for ax in fig.get_axes() for label in _labels(ax))
+
+
+@pytest.mark.parametrize("panels", [[("p",), ("i", "speed")], [("nope",)]])
+def test_plot_panels_unknown_name(car, panels):
+    problem, result = car
+    bad = [name for panel in panels for name in panel if name not in ("p", "i")][0]
+    with pytest.raises(ValueError, match=bad):
+        plot_panels(problem, result.simulation, panels=panels)
+
+
+def test_plot_panels_rejects_empty_and_bad_nodes(car):
+    problem, result = car
+    with pytest.raises(ValueError):
+        plot_panels(problem, result.simulation, panels=[])
+    with pytest.raises(ValueError):
+        plot_panels(problem, result.simulation, panels=[()])
+    with pytest.raises(ValueError, match="x_nodes"):
+        plot_panels(problem, result.simulation, panels=SEED_PANELS, x_nodes=result.x[:-1])
+
+
+def test_plot_result_default_panels(car):
+    problem, result = car
+    fig = plot_result(result, problem)
+    axes = fig.get_axes()
+    assert len(axes) == problem.n_u + problem.n_x
+    assert "p [-]" in _labels(axes[0])
+    for ax, name, unit in zip(axes[1:], problem.state_names, problem.state_units, strict=True):
+        assert f"{name} [{unit}]" in _labels(ax)
+        assert f"{name} [{unit}] (nodes)" in _labels(ax)
+    fig = plot_result(result, problem, panels=SEED_PANELS, title="t")
+    assert len(fig.get_axes()) == len(SEED_PANELS)
+
+
+def test_plot_convergence_one_point_per_iteration(car):
+    _, result = car
+    fig = plot_convergence(result)
+    axes = fig.get_axes()
+    assert len(axes) == 4
+    rejected = [h.iteration for h in result.history if not h.accepted]
+    assert rejected, "the fixture's solve is expected to reject some steps"
+    for ax in axes:
+        main = ax.get_lines()[0]
+        np.testing.assert_array_equal(main.get_xdata(), np.arange(1, result.iterations + 1))
+        assert ax.get_yscale() == "log"
+        marks = {line.get_label(): line for line in ax.get_lines()}["rejected"]
+        np.testing.assert_array_equal(marks.get_xdata(), rejected)
+    assert axes[-1].get_xlabel() == "Iteration"
+    np.testing.assert_allclose(axes[-1].get_lines()[0].get_ydata(),
+                               [h.trust_weight for h in result.history])
+
+
+def test_plot_convergence_handles_failed_subproblems(car):
+    _, result = car
+    history = list(result.history)
+    history[1] = dataclasses.replace(history[1], merit=math.nan, virtual_control=math.nan,
+                                     defect=math.nan, rho=math.nan, accepted=False)
+    broken = dataclasses.replace(result, history=history)
+    fig = plot_convergence(broken)
+    for ax in fig.get_axes():
+        assert len(ax.get_lines()[0].get_xdata()) == result.iterations
+        assert "subproblem failed" in _legend_texts(ax)
+    merit = fig.get_axes()[0].get_lines()[0].get_ydata()
+    assert np.isnan(merit[1])
+    fig.canvas.draw()  # renders without error
+
+
+def test_example_main(tmp_path):
+    spec = importlib.util.spec_from_file_location("example_electric_car", EXAMPLE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--nodes", "50", "--out", str(tmp_path)]) == 0
+    for name in ("electric_car_pulse.png", "electric_car_optimum.png", "electric_car_convergence.png"):
+        path = tmp_path / name
+        assert path.is_file() and path.stat().st_size > 0
+        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
