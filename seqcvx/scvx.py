@@ -215,6 +215,8 @@ def solve(
     if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
         status = Status.SIMULATION_MISMATCH
         message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
+    elif status is Status.SUBPROBLEM_FAILED:
+        message = f"{status.message} (last solver status: {history[-1].subproblem_status})"
     elif status in (Status.INFEASIBLE, Status.MAX_ITERATIONS):
         defect = np.abs(model.defect / problem.x_scale)
         k, j = np.unravel_index(np.argmax(defect), defect.shape)

@@ -105,3 +105,12 @@ def test_bad_input_gets_a_clear_error(call, error, match):
 
 def test_both_back_ends_are_installed():
     assert {"clarabel", "osqp"} <= set(available_solvers())
+
+
+def test_contradictory_constraints_end_in_a_failed_subproblem():
+    # x' = u with |u| <= 1 cannot reach x = 5 in 1 s; the box makes every subproblem infeasible.
+    problem = _integrator(constraints=lambda X, U: [X[-1, 0] == 5.0], x_bounds=([-1.0], [1.0]))
+    result = seqcvx.solve(problem)
+    assert result.status is seqcvx.Status.SUBPROBLEM_FAILED
+    assert not result.success
+    assert "infeasible" in result.message
