@@ -97,13 +97,18 @@ def flow(problem: Problem, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np
     return x, middle
 
 
-def rollout(problem: Problem, u: np.ndarray) -> np.ndarray:
-    """States at the nodes from ``x0`` under the ZOH controls ``u`` (the library's flow).
+def rollout(problem: Problem, u: np.ndarray, *, substeps: int = 2) -> np.ndarray:
+    """States at the nodes from ``x0`` under the ZOH controls ``u``, by a coarse RK4 flow.
+
+    Used for initial guesses, where speed matters more than accuracy: ``substeps``
+    RK4 steps per interval (the iteration itself uses ``problem.substeps``).
 
     Parameters
     ----------
     problem : Problem
     u : ndarray, shape (N, n_u)
+    substeps : int
+        RK4 steps per interval.
 
     Returns
     -------
@@ -111,8 +116,12 @@ def rollout(problem: Problem, u: np.ndarray) -> np.ndarray:
     """
     x = np.empty((problem.N + 1, problem.n_x))
     x[0] = problem.x0
+    h = problem.dt / substeps
     for k in range(problem.N):
-        x[k + 1] = flow(problem, x[k : k + 1], u[k : k + 1])[0][0]
+        state = x[k : k + 1]
+        for _ in range(substeps):
+            state = _rk4_step(problem, state, u[k : k + 1], h)
+        x[k + 1] = state[0]
     return x
 
 

@@ -32,7 +32,7 @@ class Status(enum.Enum):
         "stopped decreasing before the iteration limit"
     )
     MAX_ITERATIONS = "iteration limit reached before the step became small"
-    SUBPROBLEM_FAILED = "the convex subproblem could not be solved, even with a tighter trust region"
+    SUBPROBLEM_FAILED = "the convex solver kept failing on the subproblem, even with a tighter trust region"
 
     @property
     def message(self) -> str:

@@ -25,7 +25,7 @@ class Settings:
 
     max_iterations: int = 100
     step_tol: float = 1e-6
-    optimality_tol: float = 1e-8
+    cost_tol: float = 1e-8
     feasibility_tol: float = 1e-7
     verify_tol: float = 1e-6
     virtual_weight: float = 300.0
@@ -38,7 +38,7 @@ class Settings:
                 or self.max_iterations < 1:
             raise ProblemDefinitionError(
                 f"'max_iterations' must be an integer >= 1, got {self.max_iterations!r}.")
-        for name in ("step_tol", "optimality_tol", "feasibility_tol", "verify_tol", "virtual_weight", "trust_weight"):
+        for name in ("step_tol", "cost_tol", "feasibility_tol", "verify_tol", "virtual_weight", "trust_weight"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise ProblemDefinitionError(f"'{name}' must be a finite positive number, got {value!r}.")
@@ -79,18 +79,36 @@ def _scaled_l1(problem: Problem, defect: np.ndarray) -> float:
     return float(np.sum(np.abs(defect / problem.x_scale)))
 
 
-def _update_weight(rho: float, weight: float, bounds: tuple[float, float]) -> tuple[bool, float]:
-    """Proximal-weight rule: reject below 0.01; shrink the region (raise w) below 0.1;
-    keep below 0.8; else enlarge (lower w).  Returns (accepted, new weight)."""
-    if rho < 0.01:
-        accepted, factor = False, 2.0
-    elif rho < 0.1:
-        accepted, factor = True, 2.0
-    elif rho < 0.8:
-        accepted, factor = True, 1.0
-    else:
-        accepted, factor = True, 0.5
-    return accepted, float(np.clip(weight * factor, *bounds))
+class TrustWeight:
+    """Adapts the proximal weight ``w`` from the ratio ρ of actual to predicted reduction.
+
+    ρ < 0.01: reject, ``w × 2``; ρ < 0.1: accept, ``w × 2``; ρ < 0.8: accept, keep;
+    otherwise accept, ``w × 0.5`` — but never below twice the last weight that
+    produced a rejection (a floor that decays by 10 % on every accepted step), so the
+    weight does not fall straight back to a value that has just failed.
+    """
+
+    def __init__(self, initial: float, bounds: tuple[float, float]) -> None:
+        self.value = float(initial)
+        self.low, self.high = bounds
+        self._floor = self.low
+
+    def update(self, rho: float) -> bool:
+        """Adapt the weight to ``rho``; return whether the step is accepted."""
+        if rho < 0.01:
+            self._floor = max(self._floor, 2.0 * self.value)
+            self.value = min(2.0 * self.value, self.high)
+            return False
+        self._floor = max(0.9 * self._floor, self.low)
+        if rho < 0.1:
+            self.value = min(2.0 * self.value, self.high)
+        elif rho >= 0.8:
+            self.value = max(0.5 * self.value, self._floor, self.low)
+        return True
+
+    def tighten(self, factor: float) -> None:
+        """Raise the weight by ``factor`` (after a failed subproblem or a rejected null step)."""
+        self.value = min(factor * self.value, self.high)
 
 
 def solve(
@@ -100,7 +118,7 @@ def solve(
     initial_guess: Any = None,
     max_iterations: int = 100,
     step_tol: float = 1e-6,
-    optimality_tol: float = 1e-8,
+    cost_tol: float = 1e-8,
     feasibility_tol: float = 1e-7,
     verify_tol: float = 1e-6,
     virtual_weight: float = 300.0,
@@ -131,10 +149,10 @@ def solve(
         Largest number of subproblems solved.
     step_tol : float
         Converged when an accepted step's largest scaled change is below this,
-        or (see ``optimality_tol``) when the model predicts no further gain.
-    optimality_tol : float
-        Converged when the predicted merit reduction of an accepted step is
-        below ``optimality_tol * (1 + |merit|)`` (the model has nothing left to give).
+        or (see ``cost_tol``) when the objective stops changing.
+    cost_tol : float
+        Converged when an accepted step changes the objective by less than
+        ``cost_tol * max(1, |J|)`` (with the defects below ``feasibility_tol``).
     feasibility_tol : float
         Largest scaled nonlinear defect allowed at convergence.
     verify_tol : float
@@ -157,7 +175,7 @@ def solve(
     """
     start = time.perf_counter()
     settings = Settings(max_iterations=max_iterations, step_tol=step_tol,
-                        optimality_tol=optimality_tol,
+                        cost_tol=cost_tol,
                         feasibility_tol=feasibility_tol, verify_tol=verify_tol,
                         virtual_weight=virtual_weight, trust_weight=trust_weight,
                         trust_bounds=tuple(trust_bounds), derivatives=derivatives)
@@ -169,38 +187,39 @@ def solve(
     merit = cost + settings.virtual_weight * _scaled_l1(problem, model.defect)
     # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
     reference_feasible = violation <= 1e-9 * (1.0 + abs(cost))
-    weight = settings.trust_weight
+    trust = TrustWeight(settings.trust_weight, settings.trust_bounds)
     history: list[Iterate] = []
     status = Status.MAX_ITERATIONS
     for iteration in range(1, settings.max_iterations + 1):
+        weight = trust.value
         candidate = subproblem.solve(x, u, model, weight)
         if not candidate.solved:
             history.append(_record(iteration, candidate, np.nan, np.nan, weight, np.nan, False))
             if weight >= settings.trust_bounds[1]:
                 status = Status.SUBPROBLEM_FAILED
                 break
-            weight = min(10.0 * weight, settings.trust_bounds[1])
+            trust.tighten(10.0)
             continue
         new_model = discretize(problem, candidate.x, candidate.u, derivatives=settings.derivatives)
-        defect_l1 = _scaled_l1(problem, new_model.defect)
-        new_merit = candidate.cost + settings.virtual_weight * defect_l1
-        predicted = merit - (candidate.cost + settings.virtual_weight * float(np.sum(np.abs(candidate.virtual))))
-        actual = merit - new_merit
-        negligible = settings.optimality_tol * (1.0 + abs(merit))
+        new_merit = candidate.cost + settings.virtual_weight * _scaled_l1(problem, new_model.defect)
+        model_merit = candidate.cost + settings.virtual_weight * float(np.sum(np.abs(candidate.virtual)))
+        predicted, actual = merit - model_merit, merit - new_merit
+        negligible = 1e-12 * (1.0 + abs(merit))
         worst_defect = float(np.max(np.abs(new_model.defect / problem.x_scale)))
         if not reference_feasible:
-            rho, accepted, next_weight = math.nan, True, weight
+            rho, accepted = math.nan, True
         elif predicted <= negligible:
             # Nothing left to gain within the model: accept unless the merit got worse.
             rho, accepted = math.nan, actual >= -negligible
-            next_weight = weight if accepted else min(2.0 * weight, settings.trust_bounds[1])
+            if not accepted:
+                trust.tighten(2.0)
         else:
             rho = actual / predicted
-            accepted, next_weight = _update_weight(rho, weight, settings.trust_bounds)
+            accepted = trust.update(rho)
         history.append(_record(iteration, candidate, new_merit, worst_defect, weight, rho, accepted))
         converged = (reference_feasible and accepted and worst_defect <= settings.feasibility_tol
-                     and (candidate.step <= settings.step_tol or predicted <= negligible))
-        weight = next_weight
+                     and (candidate.step <= settings.step_tol
+                          or abs(candidate.cost - cost) <= settings.cost_tol * max(1.0, abs(cost))))
         if accepted:
             x, u, model, merit, cost = candidate.x, candidate.u, new_model, new_merit, candidate.cost
             reference_feasible = True
@@ -208,7 +227,10 @@ def solve(
             status = Status.CONVERGED
             break
 
-    if status is Status.MAX_ITERATIONS and _defect_stalled(history, settings.feasibility_tol):
+    unsolved = [h.subproblem_status for h in history[-10:] if h.subproblem_status != "optimal"]
+    if status is Status.MAX_ITERATIONS and len(unsolved) >= 5:
+        status = Status.SUBPROBLEM_FAILED  # the convex solver, not the problem, is what failed
+    elif status is Status.MAX_ITERATIONS and _defect_stalled(history, settings.feasibility_tol):
         status = Status.INFEASIBLE
     simulation = simulate(problem, u, x_nodes=x)
     message = status.message
@@ -216,7 +238,9 @@ def solve(
         status = Status.SIMULATION_MISMATCH
         message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
     elif status is Status.SUBPROBLEM_FAILED:
-        message = f"{status.message} (last solver status: {history[-1].subproblem_status})"
+        unsolved = [h.subproblem_status for h in history[-10:] if h.subproblem_status != "optimal"]
+        message = (f"{status.message}: solver {solver!r} returned {sorted(set(unsolved))} on "
+                   f"{len(unsolved)} of the last {min(10, len(history))} subproblems")
     elif status in (Status.INFEASIBLE, Status.MAX_ITERATIONS):
         defect = np.abs(model.defect / problem.x_scale)
         k, j = np.unravel_index(np.argmax(defect), defect.shape)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -49,21 +49,6 @@ class Simulation:
     terminal_error: np.ndarray
     max_node_error: float
     bound_violation: np.ndarray
-    _segments: list[Any] = field(repr=False)
-
-    def __call__(self, t: Any) -> np.ndarray:
-        """Evaluate the simulated state at times ``t`` (scalar or shape (M,)).
-
-        Returns
-        -------
-        ndarray, shape (n_x,) or (M, n_x)
-        """
-        times = np.atleast_1d(np.asarray(t, dtype=float))
-        if np.any(times < self.t[0]) or np.any(times > self.t[-1]):
-            raise ValueError(f"'t' must lie in [{self.t[0]}, {self.t[-1]}].")
-        index = np.clip(np.searchsorted(self.t, times, side="right") - 1, 0, len(self._segments) - 1)
-        out = np.array([self._segments[k](s) for k, s in zip(index, times, strict=True)])
-        return out[0] if np.ndim(t) == 0 else out
 
 
 def check_controls(problem: Problem, u: Any, name: str = "u") -> np.ndarray:
@@ -92,7 +77,8 @@ def simulate(
     """Re-simulate the nonlinear dynamics from ``x0`` under ZOH controls.
 
     Each interval is integrated separately with DOP853 so the control
-    discontinuities at the nodes cost no accuracy.
+    discontinuities at the nodes cost no accuracy; the states between nodes
+    come from the integrator's dense output at ``samples`` points per interval.
 
     Parameters
     ----------
@@ -122,22 +108,21 @@ def simulate(
     t = problem.t
     x = np.empty((problem.N + 1, problem.n_x))
     x[0] = problem.x0
-    fine = np.linspace(0.0, 1.0, samples + 1)[:-1]
-    t_fine, x_fine, segments = [], [], []
+    fine = np.linspace(0.0, 1.0, samples + 1)
+    dynamics, atol_scaled = problem.dynamics, atol * problem.x_scale
+    t_fine, x_fine = [], []
     for k in range(problem.N):
         uk = u[k : k + 1]
         sol = solve_ivp(
-            lambda _, y, uk=uk: problem.f(y[None, :], uk)[0],
-            (t[k], t[k + 1]), x[k], method="DOP853", rtol=rtol,
-            atol=atol * problem.x_scale, dense_output=True,
+            lambda _, y, uk=uk: dynamics(y[None, :], uk)[0],
+            (t[k], t[k + 1]), x[k], method="DOP853", rtol=rtol, atol=atol_scaled,
+            t_eval=t[k] + fine * (t[k + 1] - t[k]), first_step=t[k + 1] - t[k],
         )
-        if not sol.success:
-            raise RuntimeError(f"re-simulation failed on interval {k}: {sol.message}")
+        if not sol.success or not np.all(np.isfinite(sol.y)):
+            raise RuntimeError(f"re-simulation failed on interval {k} (t = {t[k]:.6g} s): {sol.message}")
         x[k + 1] = sol.y[:, -1]
-        times = t[k] + fine * (t[k + 1] - t[k])
-        t_fine.append(times)
-        x_fine.append(sol.sol(times).T)
-        segments.append(sol.sol)
+        t_fine.append(sol.t[:-1])
+        x_fine.append(sol.y[:, :-1].T)
     t_fine = np.concatenate(t_fine + [t[-1:]])
     x_fine = np.concatenate(x_fine + [x[-1:]])
     lower, upper = problem.x_bounds
@@ -149,5 +134,4 @@ def simulate(
         terminal = node_error[-1]
         worst = float(np.max(np.abs(node_error) / problem.x_scale))
     return Simulation(t=t, x=x, u=u, t_fine=t_fine, x_fine=x_fine, node_error=node_error,
-                      terminal_error=terminal, max_node_error=worst,
-                      bound_violation=bound_violation, _segments=segments)
+                      terminal_error=terminal, max_node_error=worst, bound_violation=bound_violation)

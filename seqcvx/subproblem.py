@@ -1,47 +1,40 @@
-"""The convex subproblem: built once in cvxpy with Parameters (DPP), re-solved by updating values.
+"""The convex subproblem: the only module that builds cvxpy problems.
 
-In scaled units (``x / x_scale``, ``u / u_scale``) and deviation form about the
-reference ``(x_ref, u_ref)``, the subproblem is
+In scaled units (``x̂ = x / x_scale``, ``û = u / u_scale``) the subproblem about
+a reference ``(x̄, ū)`` is
 
-    minimise    J(X, U) + lambda * sum |V| + (w / N) * (||dX||^2 + ||dU||^2)
-    subject to  dX_0 = 0,
-                dX_{k+1} = A_k dX_k + B_k dU_k + d_k + V_k,     k = 0 .. N-1
-                bounds on X, U and the user's convex constraints,
+    minimise    J(X, U) + λ Σ (ν⁺ + ν⁻) + (w / N) (‖x̂ − x̄̂‖² + ‖û − ū̂‖²)
+    subject to  x̂_0 = x0 / x_scale,
+                x̂_{k+1} = Â_k x̂_k + B̂_k û_k + ĉ_k + ν⁺_k − ν⁻_k,   k = 0 .. N−1,
+                ν⁺, ν⁻ ≥ 0,  bounds on x̂ (nodes 1..N) and û,  the user's constraints,
 
-with ``X = x_ref + dX``, ``U = u_ref + dU``, ``d_k`` the reference's nonlinear
-defect, ``V`` the virtual control (exact L1 penalty) and ``w`` the proximal
-trust weight.  ``A_k, B_k, d_k, x_ref, u_ref, w`` are cvxpy Parameters.
+with ``ĉ_k = Φ̂_k − Â_k x̄̂_k − B̂_k ū̂_k`` from the nonlinear flow, ``ν = ν⁺ − ν⁻``
+the virtual control (exact L1 penalty, weight λ) and ``w`` the proximal trust weight.
+
+The user's objective and constraints are written in cvxpy and canonicalised
+**once** into conic form; the dynamics, bounds, penalty and trust region are
+assembled here as sparse matrices whose sparsity patterns never change, so
+each iteration only writes new values into fixed positions and the solver
+back-end (:mod:`seqcvx.backends`) keeps its workspace.  This keeps the build
+linear in N; cvxpy's DPP compilation of the same problem grows quadratically
+(1.2–2.9 s at N = 1000 on the car).
 """
 
 from __future__ import annotations
 
-import time
-import warnings
+import math
 from dataclasses import dataclass
-from typing import Any
 
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
 
+from .backends import SOLVED, ConicProgram, make_backend
 from .discretize import Discretization
-from .errors import ConstraintError, SolverUnavailableError
+from .errors import ConstraintError
 from .problem import Problem
 
-__all__ = ["SOLVERS", "Subproblem", "SubproblemSolution", "available_solvers"]
-
-#: Back-ends by name: the cvxpy solver and the options passed to it.
-SOLVERS: dict[str, tuple[str, dict[str, Any]]] = {
-    "clarabel": ("CLARABEL", {}),
-    "osqp": ("OSQP", {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iter": 200_000,
-                      "polishing": True, "scaling": 10}),
-}
-_SOLVED = (cp.OPTIMAL, cp.OPTIMAL_INACCURATE)
-
-
-def available_solvers() -> list[str]:
-    """Names of the back-ends whose cvxpy solver is installed."""
-    installed = set(cp.installed_solvers())
-    return [name for name, (cvxpy_name, _) in SOLVERS.items() if cvxpy_name in installed]
+__all__ = ["Subproblem", "SubproblemSolution"]
 
 
 @dataclass(frozen=True)
@@ -51,17 +44,17 @@ class SubproblemSolution:
     Attributes
     ----------
     x : ndarray, shape (N + 1, n_x)
-        Candidate states (physical units).
+        Candidate states (physical units); NaN if not solved.
     u : ndarray, shape (N, n_u)
-        Candidate controls.
+        Candidate controls; NaN if not solved.
     virtual : ndarray, shape (N, n_x)
-        Virtual control, scaled units.
+        Virtual control ν, scaled units.
     cost : float
         The user's objective at the candidate.
     step : float
         Largest absolute scaled change of states or controls.
     status : str
-        cvxpy's status string.
+        Normalised solver status (``"optimal"``, ``"optimal_inaccurate"``, ``"infeasible"``, ...).
     solver_time : float
         Time inside the convex solver [s].
     """
@@ -77,121 +70,228 @@ class SubproblemSolution:
     @property
     def solved(self) -> bool:
         """Whether the solver returned a usable solution."""
-        return self.status in _SOLVED
+        return self.status in SOLVED
+
+
+def _check_objective(objective: object) -> cp.Expression:
+    if np.isscalar(objective):
+        objective = cp.Constant(objective)
+    if not isinstance(objective, cp.Expression) or objective.size != 1:
+        raise ConstraintError(
+            f"'objective' must return a scalar cvxpy expression, got {type(objective).__name__}"
+            f"{'' if not isinstance(objective, cp.Expression) else f' of shape {objective.shape}'}.")
+    if not objective.is_convex():
+        raise ConstraintError(f"'objective' is not convex: {objective}.")
+    if not objective.is_dcp(dpp=True):
+        raise ConstraintError(f"'objective' is not DPP: {objective}.")
+    return objective
+
+
+def _check_constraints(constraints: object) -> list[cp.Constraint]:
+    if constraints is None:
+        return []
+    if isinstance(constraints, cp.Constraint):
+        constraints = [constraints]
+    try:
+        constraints = list(constraints)
+    except TypeError:
+        raise ConstraintError(
+            f"'constraints' must return a list of cvxpy constraints, got {type(constraints).__name__}."
+        ) from None
+    for index, constraint in enumerate(constraints):
+        if not isinstance(constraint, cp.Constraint):
+            raise ConstraintError(
+                f"'constraints' item {index} is {type(constraint).__name__}, not a cvxpy constraint.")
+        if not constraint.is_dcp():
+            raise ConstraintError(f"'constraints' item {index} is not convex: {constraint}.")
+        if not constraint.is_dcp(dpp=True):
+            raise ConstraintError(f"'constraints' item {index} is not DPP: {constraint}.")
+    return constraints
+
+
+def _user_cones(dims: object) -> list[tuple]:
+    """The cones after the zero and non-negative rows, in cvxpy's order for Clarabel."""
+    cones: list[tuple] = [("soc", d) for d in dims.soc]
+    cones += [("psd", d) for d in dims.psd]
+    if dims.exp:
+        cones.append(("exp", 3 * dims.exp))
+    cones += [("pow", 3, alpha) for alpha in dims.p3d]
+    if dims.pnd:
+        raise ConstraintError("generalised power cones are not supported in constraints.")
+    return cones
 
 
 class Subproblem:
-    """The parametrised convex subproblem of one :class:`~seqcvx.Problem`.
+    """The convex subproblem of one :class:`~seqcvx.Problem`, assembled once, updated in place.
 
     Parameters
     ----------
     problem : Problem
     solver : str
-        A key of :data:`SOLVERS`.
+        Back-end name (see :func:`seqcvx.backends.available_solvers`).
     virtual_weight : float
-        Weight ``lambda`` of the L1 penalty on the virtual control.
+        Weight λ of the L1 penalty on the virtual control.
     """
 
     def __init__(self, problem: Problem, *, solver: str, virtual_weight: float) -> None:
-        if solver not in SOLVERS:
-            raise SolverUnavailableError(
-                f"'solver' must be one of {sorted(SOLVERS)}, got {solver!r}; "
-                f"installed: {available_solvers()}."
-            )
-        if solver not in available_solvers():
-            raise SolverUnavailableError(
-                f"solver {solver!r} is not installed; installed: {available_solvers()}."
-            )
         self.problem = problem
-        self.solver = solver
-        self._cvxpy_solver, self._options = SOLVERS[solver]
+        self.backend = make_backend(solver)
+        self.virtual_weight = float(virtual_weight)
         N, n, m = problem.N, problem.n_x, problem.n_u
         self._sx, self._su = problem.x_scale, problem.u_scale
 
-        self.x_ref = cp.Parameter((N + 1, n), name="x_ref")
-        self.u_ref = cp.Parameter((N, m), name="u_ref")
-        self.A = cp.Parameter((N, n * n), name="A")
-        self.B = cp.Parameter((N, n * m), name="B")
-        self.d = cp.Parameter((N, n), name="defect")
-        self.weight = cp.Parameter(nonneg=True, name="trust_weight")
-        self.dX = cp.Variable((N + 1, n), name="dX")
-        self.dU = cp.Variable((N, m), name="dU")
-        self.V = cp.Variable((N, n), name="virtual")
+        self.Xh = cp.Variable((N + 1, n), name="X_scaled")
+        self.Uh = cp.Variable((N, m), name="U_scaled")
+        X = self.Xh @ np.diag(self._sx)
+        U = self.Uh @ np.diag(self._su)
+        self.objective = _check_objective(problem.objective(X, U))
+        self.constraints = _check_constraints(
+            None if problem.constraints is None else problem.constraints(X, U))
+        self._assemble()
 
-        X = (self.x_ref + self.dX) @ np.diag(self._sx)
-        U = (self.u_ref + self.dU) @ np.diag(self._su)
-        self.objective = self._user_objective(X, U)
-        self.user_constraints = self._user_constraints(X, U)
-        self.bounds = self._bound_constraints()
+    # -- assembly ----------------------------------------------------------------------------
 
-        # Row k of A holds A_k column-major: column j of A_k is A[:, j*n:(j+1)*n].
-        linear = self.d + self.V
-        for j in range(n):
-            linear = linear + cp.multiply(self.A[:, j * n : (j + 1) * n], self.dX[:-1, j : j + 1])
-        for j in range(m):
-            linear = linear + cp.multiply(self.B[:, j * n : (j + 1) * n], self.dU[:, j : j + 1])
-        dynamics = [self.dX[0] == 0, self.dX[1:] == linear]
+    def _user_program(self) -> tuple[sp.csc_array, np.ndarray, sp.csc_array, np.ndarray, object, int]:
+        """The user's objective and constraints in Clarabel's conic form, columns for Xh and Uh fixed."""
+        user = cp.Problem(cp.Minimize(self.objective), self.constraints)
+        try:
+            data, _, _ = user.get_problem_data(cp.CLARABEL)
+        except cp.error.DCPError as exc:
+            raise ConstraintError(f"the objective or constraints are not convex: {exc}") from exc
+        columns = data["param_prob"].var_id_to_col
+        width = data["A"].shape[1]
+        N, n, m = self.problem.N, self.problem.n_x, self.problem.n_u
+        for variable, size in ((self.Xh, (N + 1) * n), (self.Uh, N * m)):
+            if variable.id not in columns:  # not referenced by the user: columns of its own
+                columns[variable.id] = width
+                width += size
+        pad = width - data["A"].shape[1]
+        P = data.get("P")
+        if P is None:
+            P = sp.csc_array((width, width))
+        else:
+            P = sp.csc_array(sp.triu(sp.block_diag([P, sp.csc_array((pad, pad))])))
+        A = sp.csc_array(sp.hstack([data["A"], sp.csc_array((data["A"].shape[0], pad))]))
+        q = np.concatenate([data["c"], np.zeros(pad)])
+        self._x_offset, self._u_offset = columns[self.Xh.id], columns[self.Uh.id]
+        return P, q, A, np.asarray(data["b"], dtype=float), data["dims"], width
 
-        penalty = virtual_weight * cp.sum(cp.abs(self.V))
-        proximal = self.weight * (cp.sum_squares(self.dX) + cp.sum_squares(self.dU)) / N
-        self.cvxpy_problem = cp.Problem(
-            cp.Minimize(self.objective + penalty + proximal),
-            dynamics + self.bounds + self.user_constraints,
-        )
-        if not self.cvxpy_problem.is_dpp():
-            raise ConstraintError("the subproblem is not DPP; this is a bug in seqcvx.")
+    def _assemble(self) -> None:
+        problem = self.problem
+        N, n, m = problem.N, problem.n_x, problem.n_u
+        P_user, q_user, A_user, b_user, dims, width = self._user_program()
+        # Column indices (cvxpy stores matrices column-major).
+        k = np.arange(N)
+        xcol = self._x_offset + np.arange(n)[None, :] * (N + 1) + np.arange(N + 1)[:, None]  # (N+1, n)
+        ucol = self._u_offset + np.arange(m)[None, :] * N + k[:, None]  # (N, m)
+        nu_plus = width + np.arange(N * n).reshape(N, n)
+        nu_minus = nu_plus + N * n
+        total = width + 2 * N * n
+        self._xcol, self._ucol = xcol, ucol
+        self._nu = (nu_plus, nu_minus)
 
-    def _user_objective(self, X: cp.Expression, U: cp.Expression) -> cp.Expression:
-        """Build and check the user's objective."""
-        objective = self.problem.objective(X, U)
-        if not isinstance(objective, cp.Expression):
-            objective = cp.Constant(objective) if np.isscalar(objective) else objective
-        if not isinstance(objective, cp.Expression) or objective.size != 1:
-            raise ConstraintError("'objective' must return a scalar cvxpy expression.")
-        if not objective.is_convex():
-            raise ConstraintError(f"'objective' is not convex: {objective}.")
-        if not objective.is_dpp():
-            raise ConstraintError(f"'objective' is not DPP (do not use cvxpy Parameters): {objective}.")
-        return objective
+        rows, cols, vals = [], [], []
 
-    def _user_constraints(self, X: cp.Expression, U: cp.Expression) -> list[cp.Constraint]:
-        """Build and check the user's constraints."""
-        if self.problem.constraints is None:
-            return []
-        constraints = self.problem.constraints(X, U)
-        if isinstance(constraints, cp.Constraint):
-            constraints = [constraints]
-        constraints = list(constraints)
-        for index, constraint in enumerate(constraints):
-            if not isinstance(constraint, cp.Constraint):
-                raise ConstraintError(
-                    f"'constraints' item {index} is {type(constraint).__name__}, "
-                    "not a cvxpy constraint."
-                )
-            if not constraint.is_dcp():
-                raise ConstraintError(f"'constraints' item {index} is not convex: {constraint}.")
-            if not constraint.is_dcp(dpp=True):
-                raise ConstraintError(f"'constraints' item {index} is not DPP: {constraint}.")
-        return constraints
+        def add(r, c, v):
+            r, c = np.broadcast_arrays(r, c)
+            rows.append(r.ravel())
+            cols.append(c.ravel())
+            vals.append(np.broadcast_to(v, r.shape).ravel().astype(float))
 
-    def _bound_constraints(self) -> list[cp.Constraint]:
-        """Box bounds on the scaled node variables, finite entries only."""
-        out = []
-        for variable, ref, (lower, upper), scale, rows in (
-            (self.dX, self.x_ref, self.problem.x_bounds, self._sx, slice(1, None)),
-            (self.dU, self.u_ref, self.problem.u_bounds, self._su, slice(None)),
-        ):
-            value = ref[rows] + variable[rows]
+        # Dynamics rows r = k n + i: x_{k+1,i} - sum_j A[k,i,j] x_{k,j} - sum_l B[k,i,l] u_{k,l} - nu+ + nu-.
+        dyn_row = (k[:, None] * n + np.arange(n)[None, :])  # (N, n)
+        add(dyn_row, xcol[1:], 1.0)
+        add(dyn_row, nu_plus, -1.0)
+        add(dyn_row, nu_minus, 1.0)
+        first_A = sum(r.size for r in rows)
+        add(dyn_row[:, :, None], xcol[:-1][:, None, :], 1.0)  # placeholders for -A (N, n, n)
+        first_B = sum(r.size for r in rows)
+        add(dyn_row[:, :, None], ucol[:, None, :], 1.0)  # placeholders for -B (N, n, m)
+        row = N * n
+        add(row + np.arange(n), xcol[0], 1.0)  # initial state
+        row += n
+        n_zero_user = dims.zero
+        user_zero = row
+        row += n_zero_user
+        zero_rows = row
+        # Non-negative rows: -nu <= 0, then finite bounds.
+        add(row + np.arange(2 * N * n), np.concatenate([nu_plus.ravel(), nu_minus.ravel()]), -1.0)
+        row += 2 * N * n
+        b_parts = []
+        for columns, (lower, upper), scale in ((xcol[1:], problem.x_bounds, self._sx),
+                                               (ucol, problem.u_bounds, self._su)):
             for j in range(scale.size):
-                if np.isfinite(lower[j]):
-                    out.append(value[:, j] >= lower[j] / scale[j])
-                if np.isfinite(upper[j]):
-                    out.append(value[:, j] <= upper[j] / scale[j])
+                for sign, bound in ((1.0, upper[j]), (-1.0, lower[j])):
+                    if np.isfinite(bound):
+                        add(row + np.arange(columns.shape[0]), columns[:, j], sign)
+                        b_parts.append(np.full(columns.shape[0], sign * bound / scale[j]))
+                        row += columns.shape[0]
+        n_box = row - zero_rows - 2 * N * n
+        user_nonneg = row
+        row += dims.nonneg
+        user_rest = row
+        row += A_user.shape[0] - dims.zero - dims.nonneg
+        n_rows = row
+
+        own = sp.coo_array((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                           shape=(n_rows, total))
+        # Place the user's rows into their cone blocks.
+        user = sp.coo_array(A_user)
+        block = np.where(user.row < dims.zero, user_zero + user.row,
+                         np.where(user.row < dims.zero + dims.nonneg, user_nonneg + user.row - dims.zero,
+                                  user_rest + user.row - dims.zero - dims.nonneg))
+        user_placed = sp.coo_array((user.data, (block, user.col)), shape=(n_rows, total))
+        # Track where each placeholder lands in CSC order: build the pattern with entry ids.
+        n_own = own.nnz
+        ids = sp.coo_array((np.arange(1, n_own + user.nnz + 1, dtype=float),
+                            (np.concatenate([own.row, user_placed.row]),
+                             np.concatenate([own.col, user_placed.col]))), shape=(n_rows, total)).tocsc()
+        ids.sort_indices()
+        order = ids.data.astype(np.int64) - 1  # CSC position -> entry id
+        values = np.concatenate([own.data, user_placed.data])
+        self._A = sp.csc_array((values[order], ids.indices.copy(), ids.indptr.copy()), shape=(n_rows, total))
+        position = np.empty_like(order)
+        position[order] = np.arange(order.size)
+        self._A_pos = position[first_A : first_A + N * n * n].reshape(N, n, n)
+        self._B_pos = position[first_B : first_B + N * n * m].reshape(N, n, m)
+
+        self._b = np.zeros(n_rows)
+        self._b[N * n : N * n + n] = problem.x0 / self._sx
+        self._b[user_zero:zero_rows] = b_user[: dims.zero]
+        if b_parts:
+            self._b[zero_rows + 2 * N * n : user_nonneg] = np.concatenate(b_parts)
+        self._b[user_nonneg:user_rest] = b_user[dims.zero : dims.zero + dims.nonneg]
+        self._b[user_rest:] = b_user[dims.zero + dims.nonneg :]
+        self._cones = [("zero", zero_rows), ("nonneg", 2 * N * n + n_box + dims.nonneg)] + _user_cones(dims)
+
+        # Quadratic cost: the user's upper triangle plus the proximal diagonal on x and u columns.
+        self._prox_cols = np.concatenate([xcol.ravel(), ucol.ravel()])
+        self._prox_scale = np.ones(self._prox_cols.size)
+        P_full = sp.csc_array(sp.block_diag([P_user, sp.csc_array((2 * N * n, 2 * N * n))]))
+        diag = sp.csc_array((np.ones(self._prox_cols.size), (self._prox_cols, self._prox_cols)),
+                            shape=(total, total))
+        pattern = (abs(P_full) + diag).tocsc()
+        pattern.sort_indices()
+        self._P = sp.csc_array((np.zeros(pattern.nnz), pattern.indices.copy(), pattern.indptr.copy()),
+                               shape=(total, total))
+        self._P_user = self._on_pattern(P_full, pattern)
+        self._P_diag = self._on_pattern(diag, pattern)
+        self._q_user = np.concatenate([q_user, np.zeros(2 * N * n)])
+        self._q_user[nu_plus.ravel()] = self.virtual_weight
+        self._q_user[nu_minus.ravel()] = self.virtual_weight
+
+    @staticmethod
+    def _on_pattern(matrix: sp.csc_array, pattern: sp.csc_array) -> np.ndarray:
+        """Values of ``matrix`` laid out on ``pattern``'s CSC structure (zeros where absent)."""
+        coo = sp.coo_array(matrix)
+        lookup = sp.csc_array((np.arange(1, pattern.nnz + 1, dtype=float), pattern.indices, pattern.indptr),
+                              shape=pattern.shape)
+        out = np.zeros(pattern.nnz)
+        where = lookup[coo.row, coo.col].astype(np.int64) - 1 if coo.nnz else np.zeros(0, dtype=np.int64)
+        np.add.at(out, where, coo.data)
         return out
 
-    def _set_reference(self, x: np.ndarray, u: np.ndarray) -> None:
-        self.x_ref.value = x / self._sx
-        self.u_ref.value = u / self._su
+    # -- evaluation --------------------------------------------------------------------------
 
     def evaluate(self, x: np.ndarray, u: np.ndarray) -> tuple[float, float]:
         """The user's objective at ``(x, u)`` and the largest violation of the convex constraints.
@@ -205,17 +305,48 @@ class Subproblem:
         -------
         cost : float
         violation : float
-            Largest violation of the bounds and user constraints (0 if feasible).
+            Largest violation of the bounds and the user's constraints (0 if feasible).
         """
-        self._set_reference(x, u)
-        self.dX.value = np.zeros(self.dX.shape)
-        self.dU.value = np.zeros(self.dU.shape)
-        violations = [float(np.max(c.violation())) for c in self.bounds + self.user_constraints]
+        self.Xh.value = x / self._sx
+        self.Uh.value = u / self._su
+        violations = [float(np.max(c.violation())) for c in self.constraints]
+        for values, (lower, upper) in ((x[1:], self.problem.x_bounds), (u, self.problem.u_bounds)):
+            violations.append(float(np.max(np.fmax(lower - values, values - upper), initial=0.0)))
         return float(self.objective.value), max(violations, default=0.0)
 
-    def solve(
-        self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float
-    ) -> SubproblemSolution:
+    # -- solve -------------------------------------------------------------------------------
+
+    def program(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float) -> ConicProgram:
+        """Write the linear model and trust region about ``(x, u)`` into the fixed-pattern data.
+
+        Parameters
+        ----------
+        x : ndarray, shape (N + 1, n_x)
+        u : ndarray, shape (N, n_u)
+        model : Discretization
+        trust_weight : float
+
+        Returns
+        -------
+        ConicProgram
+        """
+        sx, su, N, n = self._sx, self._su, self.problem.N, self.problem.n_x
+        A_hat = model.A * sx[None, None, :] / sx[None, :, None]
+        B_hat = model.B * su[None, None, :] / sx[None, :, None]
+        xs, us = x / sx, u / su
+        c_hat = model.flow / sx - np.einsum("kij,kj->ki", A_hat, xs[:-1]) - np.einsum("kij,kj->ki", B_hat, us)
+        self._A.data[self._A_pos] = -A_hat
+        self._A.data[self._B_pos] = -B_hat
+        self._b[: N * n] = c_hat.ravel()
+        weight = 2.0 * trust_weight / N  # (w / N) ||z - r||^2 = ½ zᵀ (2w/N) z - (2w/N) rᵀ z + const
+        self._P.data[:] = self._P_user + weight * self._P_diag
+        q = self._q_user.copy()
+        reference = np.concatenate([xs.ravel(), us.ravel()])
+        q[self._prox_cols] -= weight * self._prox_scale * reference
+        return ConicProgram(P=self._P, q=q, A=self._A, b=self._b, cones=self._cones)
+
+    def solve(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float
+              ) -> SubproblemSolution:
         """Solve the subproblem about the reference ``(x, u)``.
 
         Parameters
@@ -233,35 +364,21 @@ class Subproblem:
         -------
         SubproblemSolution
         """
-        self._set_reference(x, u)
-        sx, su = self._sx, self._su
-        # Scaled model: A_hat = Sx^-1 A Sx, B_hat = Sx^-1 B Su, d_hat = Sx^-1 d.
-        A_hat = model.A * sx[None, None, :] / sx[None, :, None]
-        B_hat = model.B * su[None, None, :] / sx[None, :, None]
-        self.A.value = A_hat.transpose(0, 2, 1).reshape(self.problem.N, -1)
-        self.B.value = B_hat.transpose(0, 2, 1).reshape(self.problem.N, -1)
-        self.d.value = model.defect / sx
-        self.weight.value = trust_weight
-        start = time.perf_counter()
-        try:
-            with warnings.catch_warnings():
-                # An inaccurate solution is reported through its status, and judged by the ratio test.
-                warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-                self.cvxpy_problem.solve(solver=self._cvxpy_solver, warm_start=True, **self._options)
-            status = self.cvxpy_problem.status
-        except cp.error.SolverError as exc:
-            status = f"solver error: {exc}"
-        wall = time.perf_counter() - start
-        stats = self.cvxpy_problem.solver_stats
-        solver_time = stats.solve_time if stats is not None and stats.solve_time else wall
-        if status not in _SOLVED:
-            nan = np.full_like
-            return SubproblemSolution(x=nan(x, np.nan), u=nan(u, np.nan),
-                                      virtual=np.full(self.V.shape, np.nan), cost=np.nan,
-                                      step=np.nan, status=status, solver_time=solver_time)
-        dX, dU = self.dX.value, self.dU.value
-        step = float(max(np.max(np.abs(dX)), np.max(np.abs(dU))))
-        return SubproblemSolution(
-            x=x + dX * sx, u=u + dU * su, virtual=self.V.value.copy(),
-            cost=float(self.objective.value), step=step, status=status, solver_time=solver_time,
-        )
+        # A first-order solver needs only resolve the virtual control below the current defect.
+        defect = float(np.max(np.abs(model.defect / self._sx)))
+        accuracy = float(np.clip(0.01 * defect, 1e-8, 1e-4))
+        outcome = self.backend.solve(self.program(x, u, model, trust_weight), accuracy=accuracy)
+        if outcome.status not in SOLVED:
+            nan = math.nan
+            return SubproblemSolution(x=np.full_like(x, nan), u=np.full_like(u, nan),
+                                      virtual=np.full((self.problem.N, self.problem.n_x), nan), cost=nan,
+                                      step=nan, status=outcome.status, solver_time=outcome.solver_time)
+        z = outcome.z
+        x_new = z[self._xcol] * self._sx
+        u_new = z[self._ucol] * self._su
+        virtual = z[self._nu[0]] - z[self._nu[1]]
+        step = float(max(np.max(np.abs((x_new - x) / self._sx)), np.max(np.abs((u_new - u) / self._su))))
+        self.Xh.value = z[self._xcol]
+        self.Uh.value = z[self._ucol]
+        return SubproblemSolution(x=x_new, u=u_new, virtual=virtual, cost=float(self.objective.value),
+                                  step=step, status=outcome.status, solver_time=outcome.solver_time)

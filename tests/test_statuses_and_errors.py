@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.subproblem import available_solvers
+from seqcvx.backends import available_solvers
 
 
 def _integrator(**overrides):

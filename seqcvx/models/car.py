@@ -86,12 +86,12 @@ class _CarDynamics:
     def __call__(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         c = self.c
         i, w, p = x[:, 0], x[:, 1], u[:, 0]
-        return np.stack([
-            (p * c.V_b - c.R_m * i - c.K_m * w) / c.L_m,
-            self.gain * (c.K_m * i - (c.r / c.K_r) * (c.M * c.g * c.K_f + self.drag * w**2)),
-            w * c.r / c.K_r,
-            (p * i * c.V_b + c.R_b * i**2) / 1000.0,
-        ], axis=1)
+        dx = np.empty_like(x, dtype=np.result_type(x, u))
+        dx[:, 0] = (p * c.V_b - c.R_m * i - c.K_m * w) / c.L_m
+        dx[:, 1] = self.gain * (c.K_m * i - (c.r / c.K_r) * (c.M * c.g * c.K_f + self.drag * w * w))
+        dx[:, 2] = w * (c.r / c.K_r)
+        dx[:, 3] = (p * i * c.V_b + c.R_b * i * i) / 1000.0
+        return dx
 
     def jacobians(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c = self.c
