@@ -26,7 +26,7 @@ class Settings:
     max_iterations: int = 100
     step_tol: float = 1e-6
     cost_tol: float = 1e-8
-    feasibility_tol: float = 1e-7
+    feasibility_tol: float = 1e-8
     verify_tol: float = 1e-6
     virtual_weight: float = 300.0
     trust_weight: float = 10.0
@@ -107,8 +107,8 @@ class TrustWeight:
         return True
 
     def tighten(self, factor: float) -> None:
-        """Raise the weight by ``factor`` (after a failed subproblem or a rejected null step)."""
-        self.value = min(factor * self.value, self.high)
+        """Multiply the weight by ``factor`` within its bounds (> 1 tightens the region, < 1 loosens it)."""
+        self.value = float(np.clip(factor * self.value, self.low, self.high))
 
 
 def solve(
@@ -119,7 +119,7 @@ def solve(
     max_iterations: int = 100,
     step_tol: float = 1e-6,
     cost_tol: float = 1e-8,
-    feasibility_tol: float = 1e-7,
+    feasibility_tol: float = 1e-8,
     verify_tol: float = 1e-6,
     virtual_weight: float = 300.0,
     trust_weight: float = 10.0,
@@ -209,9 +209,12 @@ def solve(
         if not reference_feasible:
             rho, accepted = math.nan, True
         elif predicted <= negligible:
-            # Nothing left to gain within the model: accept unless the merit got worse.
+            # No predicted gain: accept unless the merit got worse.  If virtual control remains,
+            # the trust region is holding the step back (the solver prefers nu to moving): loosen it.
             rho, accepted = math.nan, actual >= -negligible
-            if not accepted:
+            if float(np.max(np.abs(candidate.virtual))) > settings.feasibility_tol:
+                trust.tighten(0.5)
+            elif not accepted:
                 trust.tighten(2.0)
         else:
             rho = actual / predicted
