@@ -82,9 +82,10 @@ def _scaled_l1(problem: Problem, defect: np.ndarray) -> float:
 class TrustWeight:
     """Adapts the proximal weight ``w`` from the ratio ρ of actual to predicted reduction.
 
-    ρ < 0.01: reject, ``w × 2``; ρ < 0.1: accept, ``w × 2``; ρ < 0.8: accept, keep;
-    otherwise accept, ``w × 0.5`` — but never below twice the last weight that
-    produced a rejection (a floor that decays by 10 % on every accepted step), so the
+    ρ < 0.01: reject, ``w × 2``; ρ < 0.1: accept, ``w × 2``; ρ < 0.8: accept, keep
+    (unless the step left virtual control); otherwise accept, ``w × 0.5`` — but never
+    below twice the last weight that
+    produced a rejection (a floor that halves on every accepted step), so the
     weight does not fall straight back to a value that has just failed.
     """
 
@@ -93,16 +94,20 @@ class TrustWeight:
         self.low, self.high = bounds
         self._floor = self.low
 
-    def update(self, rho: float) -> bool:
-        """Adapt the weight to ``rho``; return whether the step is accepted."""
+    def update(self, rho: float, *, held_back: bool = False) -> bool:
+        """Adapt the weight to ``rho``; return whether the step is accepted.
+
+        ``held_back`` says the step left virtual control: a trusted model (ρ >= 0.1)
+        then enlarges the region as if ρ were >= 0.8.
+        """
         if rho < 0.01:
             self._floor = max(self._floor, 2.0 * self.value)
             self.value = min(2.0 * self.value, self.high)
             return False
-        self._floor = max(0.9 * self._floor, self.low)
+        self._floor = max(0.5 * self._floor, self.low)
         if rho < 0.1:
             self.value = min(2.0 * self.value, self.high)
-        elif rho >= 0.8:
+        elif rho >= 0.8 or held_back:
             self.value = max(0.5 * self.value, self._floor, self.low)
         return True
 
@@ -206,27 +211,31 @@ def solve(
         predicted, actual = merit - model_merit, merit - new_merit
         negligible = 1e-12 * (1.0 + abs(merit))
         worst_defect = float(np.max(np.abs(new_model.defect / problem.x_scale)))
+        virtual = float(np.max(np.abs(candidate.virtual)))
         if not reference_feasible:
             rho, accepted = math.nan, True
         elif predicted <= negligible:
             # No predicted gain: accept unless the merit got worse.  If virtual control remains,
             # the trust region is holding the step back (the solver prefers nu to moving): loosen it.
             rho, accepted = math.nan, actual >= -negligible
-            if float(np.max(np.abs(candidate.virtual))) > settings.feasibility_tol:
-                trust.tighten(0.5)
-            elif not accepted:
+            if not accepted:
                 trust.tighten(2.0)
+            elif virtual > settings.feasibility_tol:
+                trust.tighten(0.5)
         else:
             rho = actual / predicted
-            accepted = trust.update(rho)
+            accepted = trust.update(rho, held_back=virtual > 1e3 * settings.feasibility_tol)
         history.append(_record(iteration, candidate, new_merit, worst_defect, weight, rho, accepted))
         converged = (reference_feasible and accepted and worst_defect <= settings.feasibility_tol
                      and (candidate.step <= settings.step_tol
                           or abs(candidate.cost - cost) <= settings.cost_tol * max(1.0, abs(cost))))
+        # A null step (no predicted gain) from a feasible reference: the reference is stationary for the model.
+        stationary = (reference_feasible and math.isnan(rho) and not accepted
+                      and float(np.max(np.abs(model.defect / problem.x_scale))) <= settings.feasibility_tol)
         if accepted:
             x, u, model, merit, cost = candidate.x, candidate.u, new_model, new_merit, candidate.cost
             reference_feasible = True
-        if converged:
+        if converged or stationary:
             status = Status.CONVERGED
             break
 

@@ -266,7 +266,6 @@ class Subproblem:
 
         # Quadratic cost: the user's upper triangle plus the proximal diagonal on x and u columns.
         self._prox_cols = np.concatenate([xcol.ravel(), ucol.ravel()])
-        self._prox_scale = np.ones(self._prox_cols.size)
         P_full = sp.csc_array(sp.block_diag([P_user, sp.csc_array((2 * N * n, 2 * N * n))]))
         diag = sp.csc_array((np.ones(self._prox_cols.size), (self._prox_cols, self._prox_cols)),
                             shape=(total, total))
@@ -342,7 +341,7 @@ class Subproblem:
         self._P.data[:] = self._P_user + weight * self._P_diag
         q = self._q_user.copy()
         reference = np.concatenate([xs.ravel(), us.ravel()])
-        q[self._prox_cols] -= weight * self._prox_scale * reference
+        q[self._prox_cols] -= weight * reference
         return ConicProgram(P=self._P, q=q, A=self._A, b=self._b, cones=self._cones)
 
     def solve(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float
