@@ -19,7 +19,7 @@ Objective = Callable[[cp.Expression, cp.Expression], cp.Expression]
 Constraints = Callable[[cp.Expression, cp.Expression], Sequence[cp.Constraint]]
 
 #: Default number of Runge-Kutta steps over the whole horizon (spread over the intervals).
-_RK_STEPS_PER_HORIZON = 1600
+_RK_STEPS_PER_HORIZON = 800
 _COMPLEX_STEP = 1e-30
 
 
@@ -125,7 +125,7 @@ class Problem:
         of their bounds (0 where unbounded), states by forward simulation.
     substeps : int, optional
         Runge-Kutta 4 steps per interval for the nonlinear flow (even, >= 2).
-        By default ``max(2, 2 * ceil(800 / N))``.
+        By default ``max(2, 2 * ceil(400 / N))`` (about 800 steps over the horizon).
     state_names, control_names : sequence of str, optional
         Labels used in plots and logs.
     state_units, control_units : sequence of str, optional

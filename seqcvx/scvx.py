@@ -79,6 +79,10 @@ def _scaled_l1(problem: Problem, defect: np.ndarray) -> float:
     return float(np.sum(np.abs(defect / problem.x_scale)))
 
 
+#: Largest scaled defect of the reference for which the subproblem drops the virtual control.
+_EXACT_DYNAMICS_BELOW = 1e-3
+
+
 class TrustWeight:
     """Adapts the proximal weight ``w`` from the ratio ρ of actual to predicted reduction.
 
@@ -197,7 +201,11 @@ def solve(
     status = Status.MAX_ITERATIONS
     for iteration in range(1, settings.max_iterations + 1):
         weight = trust.value
-        candidate = subproblem.solve(x, u, model, weight)
+        # Near feasibility the linearised dynamics can be imposed exactly: a smaller program.
+        exact = bool(np.max(np.abs(model.defect / problem.x_scale)) <= _EXACT_DYNAMICS_BELOW)
+        candidate = subproblem.solve(x, u, model, weight, virtual=not exact)
+        if exact and not candidate.solved:
+            candidate = subproblem.solve(x, u, model, weight, virtual=True)
         if not candidate.solved:
             history.append(_record(iteration, candidate, np.nan, np.nan, weight, np.nan, False))
             if weight >= settings.trust_bounds[1]:

@@ -73,6 +73,23 @@ class SubproblemSolution:
         return self.status in SOLVED
 
 
+@dataclass
+class _Layout:
+    """One fixed-pattern program and where each iteration writes into it."""
+
+    A: sp.csc_array
+    b: np.ndarray
+    cones: list[tuple]
+    P: sp.csc_array
+    P_user: np.ndarray
+    P_diag: np.ndarray
+    q_user: np.ndarray
+    A_pos: np.ndarray
+    B_pos: np.ndarray
+    prox_cols: np.ndarray
+    nu: tuple[np.ndarray, np.ndarray] | None
+
+
 def _check_objective(objective: object) -> cp.Expression:
     if np.isscalar(objective):
         objective = cp.Constant(objective)
@@ -147,7 +164,12 @@ class Subproblem:
         self.objective = _check_objective(problem.objective(X, U))
         self.constraints = _check_constraints(
             None if problem.constraints is None else problem.constraints(X, U))
-        self._assemble()
+        self._user = self._user_program()
+        # Column indices of the node variables (cvxpy stores matrices column-major).
+        self._xcol = self._x_offset + np.arange(n)[None, :] * (N + 1) + np.arange(N + 1)[:, None]  # (N+1, n)
+        self._ucol = self._u_offset + np.arange(m)[None, :] * N + np.arange(N)[:, None]  # (N, m)
+        self._layouts = {True: self._assemble(True)}
+        self._backends = {True: self.backend}
 
     # -- assembly ----------------------------------------------------------------------------
 
@@ -176,19 +198,17 @@ class Subproblem:
         self._x_offset, self._u_offset = columns[self.Xh.id], columns[self.Uh.id]
         return P, q, A, np.asarray(data["b"], dtype=float), data["dims"], width
 
-    def _assemble(self) -> None:
+    def _assemble(self, virtual: bool) -> _Layout:
+        """Build the fixed-pattern program, with or without the virtual-control columns."""
         problem = self.problem
         N, n, m = problem.N, problem.n_x, problem.n_u
-        P_user, q_user, A_user, b_user, dims, width = self._user_program()
-        # Column indices (cvxpy stores matrices column-major).
+        P_user, q_user, A_user, b_user, dims, width = self._user
         k = np.arange(N)
-        xcol = self._x_offset + np.arange(n)[None, :] * (N + 1) + np.arange(N + 1)[:, None]  # (N+1, n)
-        ucol = self._u_offset + np.arange(m)[None, :] * N + k[:, None]  # (N, m)
+        xcol, ucol = self._xcol, self._ucol
+        n_nu = 2 * N * n if virtual else 0
         nu_plus = width + np.arange(N * n).reshape(N, n)
         nu_minus = nu_plus + N * n
-        total = width + 2 * N * n
-        self._xcol, self._ucol = xcol, ucol
-        self._nu = (nu_plus, nu_minus)
+        total = width + n_nu
 
         rows, cols, vals = [], [], []
 
@@ -201,8 +221,9 @@ class Subproblem:
         # Dynamics rows r = k n + i: x_{k+1,i} - sum_j A[k,i,j] x_{k,j} - sum_l B[k,i,l] u_{k,l} - nu+ + nu-.
         dyn_row = (k[:, None] * n + np.arange(n)[None, :])  # (N, n)
         add(dyn_row, xcol[1:], 1.0)
-        add(dyn_row, nu_plus, -1.0)
-        add(dyn_row, nu_minus, 1.0)
+        if virtual:
+            add(dyn_row, nu_plus, -1.0)
+            add(dyn_row, nu_minus, 1.0)
         first_A = sum(r.size for r in rows)
         add(dyn_row[:, :, None], xcol[:-1][:, None, :], 1.0)  # placeholders for -A (N, n, n)
         first_B = sum(r.size for r in rows)
@@ -210,13 +231,13 @@ class Subproblem:
         row = N * n
         add(row + np.arange(n), xcol[0], 1.0)  # initial state
         row += n
-        n_zero_user = dims.zero
         user_zero = row
-        row += n_zero_user
+        row += dims.zero
         zero_rows = row
         # Non-negative rows: -nu <= 0, then finite bounds.
-        add(row + np.arange(2 * N * n), np.concatenate([nu_plus.ravel(), nu_minus.ravel()]), -1.0)
-        row += 2 * N * n
+        if virtual:
+            add(row + np.arange(n_nu), np.concatenate([nu_plus.ravel(), nu_minus.ravel()]), -1.0)
+        row += n_nu
         b_parts = []
         for columns, (lower, upper), scale in ((xcol[1:], problem.x_bounds, self._sx),
                                                (ucol, problem.u_bounds, self._su)):
@@ -226,7 +247,7 @@ class Subproblem:
                         add(row + np.arange(columns.shape[0]), columns[:, j], sign)
                         b_parts.append(np.full(columns.shape[0], sign * bound / scale[j]))
                         row += columns.shape[0]
-        n_box = row - zero_rows - 2 * N * n
+        n_box = row - zero_rows - n_nu
         user_nonneg = row
         row += dims.nonneg
         user_rest = row
@@ -240,44 +261,45 @@ class Subproblem:
         block = np.where(user.row < dims.zero, user_zero + user.row,
                          np.where(user.row < dims.zero + dims.nonneg, user_nonneg + user.row - dims.zero,
                                   user_rest + user.row - dims.zero - dims.nonneg))
-        user_placed = sp.coo_array((user.data, (block, user.col)), shape=(n_rows, total))
         # Track where each placeholder lands in CSC order: build the pattern with entry ids.
-        n_own = own.nnz
-        ids = sp.coo_array((np.arange(1, n_own + user.nnz + 1, dtype=float),
-                            (np.concatenate([own.row, user_placed.row]),
-                             np.concatenate([own.col, user_placed.col]))), shape=(n_rows, total)).tocsc()
+        ids = sp.coo_array((np.arange(1, own.nnz + user.nnz + 1, dtype=float),
+                            (np.concatenate([own.row, block]), np.concatenate([own.col, user.col]))),
+                           shape=(n_rows, total)).tocsc()
         ids.sort_indices()
         order = ids.data.astype(np.int64) - 1  # CSC position -> entry id
-        values = np.concatenate([own.data, user_placed.data])
-        self._A = sp.csc_array((values[order], ids.indices.copy(), ids.indptr.copy()), shape=(n_rows, total))
+        values = np.concatenate([own.data, user.data])
+        A = sp.csc_array((values[order], ids.indices.copy(), ids.indptr.copy()), shape=(n_rows, total))
         position = np.empty_like(order)
         position[order] = np.arange(order.size)
-        self._A_pos = position[first_A : first_A + N * n * n].reshape(N, n, n)
-        self._B_pos = position[first_B : first_B + N * n * m].reshape(N, n, m)
 
-        self._b = np.zeros(n_rows)
-        self._b[N * n : N * n + n] = problem.x0 / self._sx
-        self._b[user_zero:zero_rows] = b_user[: dims.zero]
+        b = np.zeros(n_rows)
+        b[N * n : N * n + n] = problem.x0 / self._sx
+        b[user_zero:zero_rows] = b_user[: dims.zero]
         if b_parts:
-            self._b[zero_rows + 2 * N * n : user_nonneg] = np.concatenate(b_parts)
-        self._b[user_nonneg:user_rest] = b_user[dims.zero : dims.zero + dims.nonneg]
-        self._b[user_rest:] = b_user[dims.zero + dims.nonneg :]
-        self._cones = [("zero", zero_rows), ("nonneg", 2 * N * n + n_box + dims.nonneg)] + _user_cones(dims)
+            b[zero_rows + n_nu : user_nonneg] = np.concatenate(b_parts)
+        b[user_nonneg:user_rest] = b_user[dims.zero : dims.zero + dims.nonneg]
+        b[user_rest:] = b_user[dims.zero + dims.nonneg :]
+        cones = [("zero", zero_rows), ("nonneg", n_nu + n_box + dims.nonneg)] + _user_cones(dims)
 
         # Quadratic cost: the user's upper triangle plus the proximal diagonal on x and u columns.
-        self._prox_cols = np.concatenate([xcol.ravel(), ucol.ravel()])
-        P_full = sp.csc_array(sp.block_diag([P_user, sp.csc_array((2 * N * n, 2 * N * n))]))
-        diag = sp.csc_array((np.ones(self._prox_cols.size), (self._prox_cols, self._prox_cols)),
-                            shape=(total, total))
+        prox_cols = np.concatenate([xcol.ravel(), ucol.ravel()])
+        P_full = sp.csc_array(sp.block_diag([P_user, sp.csc_array((n_nu, n_nu))]))
+        diag = sp.csc_array((np.ones(prox_cols.size), (prox_cols, prox_cols)), shape=(total, total))
         pattern = (abs(P_full) + diag).tocsc()
         pattern.sort_indices()
-        self._P = sp.csc_array((np.zeros(pattern.nnz), pattern.indices.copy(), pattern.indptr.copy()),
-                               shape=(total, total))
-        self._P_user = self._on_pattern(P_full, pattern)
-        self._P_diag = self._on_pattern(diag, pattern)
-        self._q_user = np.concatenate([q_user, np.zeros(2 * N * n)])
-        self._q_user[nu_plus.ravel()] = self.virtual_weight
-        self._q_user[nu_minus.ravel()] = self.virtual_weight
+        q = np.concatenate([q_user, np.zeros(n_nu)])
+        if virtual:
+            q[nu_plus.ravel()] = self.virtual_weight
+            q[nu_minus.ravel()] = self.virtual_weight
+        return _Layout(
+            A=A, b=b, cones=cones,
+            P=sp.csc_array((np.zeros(pattern.nnz), pattern.indices.copy(), pattern.indptr.copy()),
+                           shape=(total, total)),
+            P_user=self._on_pattern(P_full, pattern), P_diag=self._on_pattern(diag, pattern), q_user=q,
+            A_pos=position[first_A : first_A + N * n * n].reshape(N, n, n),
+            B_pos=position[first_B : first_B + N * n * m].reshape(N, n, m),
+            prox_cols=prox_cols, nu=(nu_plus, nu_minus) if virtual else None,
+        )
 
     @staticmethod
     def _on_pattern(matrix: sp.csc_array, pattern: sp.csc_array) -> np.ndarray:
@@ -315,7 +337,8 @@ class Subproblem:
 
     # -- solve -------------------------------------------------------------------------------
 
-    def program(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float) -> ConicProgram:
+    def program(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float,
+                *, virtual: bool = True) -> ConicProgram:
         """Write the linear model and trust region about ``(x, u)`` into the fixed-pattern data.
 
         Parameters
@@ -324,28 +347,33 @@ class Subproblem:
         u : ndarray, shape (N, n_u)
         model : Discretization
         trust_weight : float
+        virtual : bool
+            With the virtual control (always feasible), or with the linearised dynamics
+            imposed exactly (a smaller program).
 
         Returns
         -------
         ConicProgram
         """
+        if virtual not in self._layouts:
+            self._layouts[virtual] = self._assemble(virtual)
+        layout = self._layouts[virtual]
         sx, su, N, n = self._sx, self._su, self.problem.N, self.problem.n_x
         A_hat = model.A * sx[None, None, :] / sx[None, :, None]
         B_hat = model.B * su[None, None, :] / sx[None, :, None]
         xs, us = x / sx, u / su
         c_hat = model.flow / sx - np.einsum("kij,kj->ki", A_hat, xs[:-1]) - np.einsum("kij,kj->ki", B_hat, us)
-        self._A.data[self._A_pos] = -A_hat
-        self._A.data[self._B_pos] = -B_hat
-        self._b[: N * n] = c_hat.ravel()
+        layout.A.data[layout.A_pos] = -A_hat
+        layout.A.data[layout.B_pos] = -B_hat
+        layout.b[: N * n] = c_hat.ravel()
         weight = 2.0 * trust_weight / N  # (w / N) ||z - r||^2 = ½ zᵀ (2w/N) z - (2w/N) rᵀ z + const
-        self._P.data[:] = self._P_user + weight * self._P_diag
-        q = self._q_user.copy()
-        reference = np.concatenate([xs.ravel(), us.ravel()])
-        q[self._prox_cols] -= weight * reference
-        return ConicProgram(P=self._P, q=q, A=self._A, b=self._b, cones=self._cones)
+        layout.P.data[:] = layout.P_user + weight * layout.P_diag
+        q = layout.q_user.copy()
+        q[layout.prox_cols] -= weight * np.concatenate([xs.ravel(), us.ravel()])
+        return ConicProgram(P=layout.P, q=q, A=layout.A, b=layout.b, cones=layout.cones)
 
-    def solve(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float
-              ) -> SubproblemSolution:
+    def solve(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float,
+              *, virtual: bool = True) -> SubproblemSolution:
         """Solve the subproblem about the reference ``(x, u)``.
 
         Parameters
@@ -358,6 +386,9 @@ class Subproblem:
             The linear model about ``(x, u)``.
         trust_weight : float
             Proximal weight ``w``.
+        virtual : bool
+            Include the virtual control; without it the program is smaller but may be
+            infeasible (reported as the status ``"infeasible"``).
 
         Returns
         -------
@@ -366,7 +397,10 @@ class Subproblem:
         # A first-order solver needs only resolve the virtual control below the current defect.
         defect = float(np.max(np.abs(model.defect / self._sx)))
         accuracy = float(np.clip(0.01 * defect, 1e-8, 1e-4))
-        outcome = self.backend.solve(self.program(x, u, model, trust_weight), accuracy=accuracy)
+        program = self.program(x, u, model, trust_weight, virtual=virtual)
+        if virtual not in self._backends:
+            self._backends[virtual] = make_backend(self.backend.name)
+        outcome = self._backends[virtual].solve(program, accuracy=accuracy)
         if outcome.status not in SOLVED:
             nan = math.nan
             return SubproblemSolution(x=np.full_like(x, nan), u=np.full_like(u, nan),
@@ -375,9 +409,10 @@ class Subproblem:
         z = outcome.z
         x_new = z[self._xcol] * self._sx
         u_new = z[self._ucol] * self._su
-        virtual = z[self._nu[0]] - z[self._nu[1]]
+        nu = self._layouts[virtual].nu
+        virtual_control = np.zeros((self.problem.N, self.problem.n_x)) if nu is None else z[nu[0]] - z[nu[1]]
         step = float(max(np.max(np.abs((x_new - x) / self._sx)), np.max(np.abs((u_new - u) / self._su))))
         self.Xh.value = z[self._xcol]
         self.Uh.value = z[self._ucol]
-        return SubproblemSolution(x=x_new, u=u_new, virtual=virtual, cost=float(self.objective.value),
+        return SubproblemSolution(x=x_new, u=u_new, virtual=virtual_control, cost=float(self.objective.value),
                                   step=step, status=outcome.status, solver_time=outcome.solver_time)
