@@ -68,11 +68,10 @@ class ConicProgram:
 
 @dataclass(frozen=True)
 class BackendSolution:
-    """What a back-end returns: normalised status, primal z, dual y, solver time [s]."""
+    """What a back-end returns: normalised status, primal solution z (None unless solved), solver time [s]."""
 
     status: str
     z: np.ndarray | None
-    y: np.ndarray | None
     solver_time: float
 
 
@@ -132,8 +131,8 @@ class ClarabelBackend:
         elapsed = time.perf_counter() - start
         status = self.STATUS_MAP.get(str(solution.status), f"error: {solution.status}")
         if status not in SOLVED:
-            return BackendSolution(status, None, None, elapsed)
-        return BackendSolution(status, np.asarray(solution.x), np.asarray(solution.z), elapsed)
+            return BackendSolution(status, None, elapsed)
+        return BackendSolution(status, np.asarray(solution.x), elapsed)
 
 
 def _int32(matrix: sp.csc_array) -> sp.csc_matrix:
@@ -200,9 +199,9 @@ class OSQPBackend:
         status = self.STATUS_MAP.get(result.info.status, f"error: {result.info.status}")
         elapsed = float(result.info.run_time)
         if status not in SOLVED:
-            return BackendSolution(status, None, None, elapsed)
+            return BackendSolution(status, None, elapsed)
         self._last = (result.x.copy(), result.y.copy())
-        return BackendSolution(status, result.x, result.y, elapsed)
+        return BackendSolution(status, result.x, elapsed)
 
 
 class CvxpyBackend:
@@ -241,13 +240,13 @@ class CvxpyBackend:
         try:
             problem.solve(solver=self._solver_name)
         except cp.error.SolverError as exc:
-            return BackendSolution(f"error: {exc}", None, None, time.perf_counter() - start)
+            return BackendSolution(f"error: {exc}", None, time.perf_counter() - start)
         elapsed = time.perf_counter() - start
         status = {cp.OPTIMAL: OPTIMAL, cp.OPTIMAL_INACCURATE: INACCURATE, cp.INFEASIBLE: "infeasible",
                   cp.UNBOUNDED: "unbounded"}.get(problem.status, f"error: {problem.status}")
         if status not in SOLVED:
-            return BackendSolution(status, None, None, elapsed)
-        return BackendSolution(status, np.asarray(z.value), None, elapsed)
+            return BackendSolution(status, None, elapsed)
+        return BackendSolution(status, np.asarray(z.value), elapsed)
 
 
 _NATIVE = {"clarabel": ("clarabel", ClarabelBackend), "osqp": ("osqp", OSQPBackend)}
