@@ -275,12 +275,14 @@ def solve(
 
 
 def _defect_stalled(history: list[Iterate], tolerance: float, window: int = 10) -> bool:
-    """True when the accepted iterates' defect stays above ``tolerance`` and has not halved
-    over the last ``window`` of them: the virtual control cannot be driven to zero."""
-    defects = [h.defect for h in history if h.accepted]
-    if len(defects) < window or defects[-1] <= tolerance:
+    """True when the last ``window`` accepted iterates all needed virtual control and their defect
+    stayed above ``tolerance`` without halving: the virtual control cannot be driven to zero."""
+    accepted = [h for h in history if h.accepted]
+    if len(accepted) < window or accepted[-1].defect <= tolerance:
         return False
-    return defects[-1] > 0.5 * defects[-window]
+    # Infeasible means the subproblems keep needing virtual control, not merely slow progress.
+    needed = all(h.virtual_control > tolerance for h in accepted[-window:])
+    return needed and accepted[-1].defect > 0.5 * accepted[-window].defect
 
 
 def _record(iteration: int, candidate: SubproblemSolution, merit: float, defect: float,
