@@ -7,6 +7,7 @@ import importlib
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -64,7 +65,6 @@ def test_compare_clarabel_only(compare, tmp_path):
 
 def test_compare_with_casadi(compare, tmp_path):
     """CasADi + IPOPT on the same discretisation reaches seqcvx's optimum to 1e-6 (relative)."""
-    pytest.importorskip("casadi")
     code = compare.main(["--nodes", str(N), "--solvers", "clarabel", "--problems", "car", "van_der_pol",
                          "--references", "casadi", "--out", str(tmp_path)])
     assert code == 0
@@ -89,7 +89,6 @@ def test_compare_with_casadi(compare, tmp_path):
 
 def test_casadi_flow_is_seqcvx_flow():
     """The CasADi one-interval function is the library's RK4 flow, bit for bit up to rounding."""
-    pytest.importorskip("casadi")
     import numpy as np
 
     from seqcvx.discretize import flow
@@ -115,3 +114,17 @@ def test_missing_reference_is_skipped(compare, tmp_path, monkeypatch, capsys):
     assert "gekko: not installed, skipped" in capsys.readouterr().out
     assert [r["method"] for r in _rows(tmp_path)] == ["seqcvx/clarabel"]
     assert "gekko: not installed" in (tmp_path / "results.md").read_text()
+
+
+def test_gekko_reference_is_judged_by_the_same_simulator():
+    """GEKKO's controls are re-simulated by the same seqcvx.simulate as every other row."""
+    references = _load("references")
+    result = references.gekko_car(N)
+    assert result.success, result.message
+    assert result.u.shape == (N, 1) and abs(result.u).max() <= 1.0 + 1e-9
+    # Re-simulated by seqcvx.simulate: it reaches about 100 m, not exactly (different transcription).
+    assert abs(result.simulation.x[-1, 2] - 100.0) < 1.0
+    import seqcvx
+
+    fresh = seqcvx.simulate(seqcvx.electric_car(N), result.u)
+    np.testing.assert_array_equal(fresh.x, result.simulation.x)
