@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -77,10 +77,6 @@ def _initial_reference(problem: Problem, guess: Any) -> tuple[np.ndarray, np.nda
 
 def _scaled_l1(problem: Problem, defect: np.ndarray) -> float:
     return float(np.sum(np.abs(defect / problem.x_scale)))
-
-
-#: Largest scaled defect of the reference for which the subproblem drops the virtual control.
-_EXACT_DYNAMICS_BELOW = 1e-3
 
 
 class TrustWeight:
@@ -201,11 +197,13 @@ def solve(
     status = Status.MAX_ITERATIONS
     for iteration in range(1, settings.max_iterations + 1):
         weight = trust.value
-        # Near feasibility the linearised dynamics can be imposed exactly: a smaller program.
-        exact = bool(np.max(np.abs(model.defect / problem.x_scale)) <= _EXACT_DYNAMICS_BELOW)
-        candidate = subproblem.solve(x, u, model, weight, virtual=not exact)
-        if exact and not candidate.solved:
+        # The linearised dynamics imposed exactly: a program half the size, and well conditioned
+        # for OSQP.  Only if it cannot be solved does the virtual control come in.
+        candidate = subproblem.solve(x, u, model, weight, virtual=False)
+        if not candidate.solved:
+            spent = candidate.solver_time
             candidate = subproblem.solve(x, u, model, weight, virtual=True)
+            candidate = replace(candidate, solver_time=candidate.solver_time + spent)
         if not candidate.solved:
             history.append(_record(iteration, candidate, np.nan, np.nan, weight, np.nan, False))
             if weight >= settings.trust_bounds[1]:

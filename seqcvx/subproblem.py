@@ -11,6 +11,11 @@ a reference ``(x̄, ū)`` is
 with ``ĉ_k = Φ̂_k − Â_k x̄̂_k − B̂_k ū̂_k`` from the nonlinear flow, ``ν = ν⁺ − ν⁻``
 the virtual control (exact L1 penalty, weight λ) and ``w`` the proximal trust weight.
 
+Each iteration first solves the program **without** ν (the linearised dynamics imposed
+exactly: half the variables and rows, and far better conditioned for OSQP); only when
+that program cannot be solved (infeasible linearisation, far from feasibility) is the
+virtual control brought in.  The merit and the ratio test are the same either way.
+
 The user's objective and constraints are written in cvxpy and canonicalised
 **once** into conic form; the dynamics, bounds, penalty and trust region are
 assembled here as sparse matrices whose sparsity patterns never change, so
@@ -168,8 +173,8 @@ class Subproblem:
         # Column indices of the node variables (cvxpy stores matrices column-major).
         self._xcol = self._x_offset + np.arange(n)[None, :] * (N + 1) + np.arange(N + 1)[:, None]  # (N+1, n)
         self._ucol = self._u_offset + np.arange(m)[None, :] * N + np.arange(N)[:, None]  # (N, m)
-        self._layouts = {True: self._assemble(True)}
-        self._backends = {True: self.backend}
+        self._layouts = {False: self._assemble(False)}
+        self._backends = {False: self.backend}
 
     # -- assembly ----------------------------------------------------------------------------
 
