@@ -67,14 +67,23 @@ def test_repeated_solves_reuse_the_workspace_and_stay_exact(car_iterate):
     assert second.cost == pytest.approx(fresh.cost, rel=1e-6)
 
 
-@pytest.mark.parametrize("N", [100])
-def test_both_back_ends_reach_the_same_van_der_pol_optimum(N):
+#: Discrete optima on the default grids (800 RK4 steps over the horizon), from CasADi + IPOPT
+#: on the identical transcription (examples/compare_solvers.py).
+IPOPT_OPTIMA = {("car", 100): 22.891071565, ("car", 1000): 22.771850892,
+                ("van_der_pol", 100): 2.860467896, ("van_der_pol", 1000): 2.878027516}
+FACTORIES = {"car": seqcvx.electric_car, "van_der_pol": seqcvx.van_der_pol}
+
+
+@pytest.mark.parametrize(("kind", "N"), sorted(IPOPT_OPTIMA))
+def test_both_back_ends_reach_the_same_optimum(kind, N):
     costs = {}
     for solver in ("clarabel", "osqp"):
-        result = seqcvx.solve(seqcvx.van_der_pol(N), solver=solver)
+        result = seqcvx.solve(FACTORIES[kind](N), solver=solver)
         assert result.success, (solver, result.message)
         costs[solver] = result.cost
     assert costs["osqp"] == pytest.approx(costs["clarabel"], rel=1e-6)
+    for cost in costs.values():
+        assert cost == pytest.approx(IPOPT_OPTIMA[kind, N], rel=1e-6)
 
 
 def test_another_installed_cvxpy_solver_can_be_named():
