@@ -85,15 +85,15 @@ def test_accepts_a_state_and_control_pair_as_guess():
     assert result.cost == pytest.approx(ENERGY_N100, rel=1e-5)
 
 
-def test_iteration_count_does_not_grow_with_N():
+def test_iteration_count_is_flat_in_N():
     counts = {}
     for N in (50, 100, 200, 400):
         result = seqcvx.solve(seqcvx.electric_car(N))
         assert result.success, (N, result.message)
         counts[N] = result.iterations
     # The proximal weight is per node (w / N), so refining the grid must not cost iterations.
-    assert all(counts[N] <= counts[50] + 3 for N in counts), counts
-    assert max(counts.values()) <= 30, counts
+    assert max(counts.values()) - min(counts.values()) <= 4, counts
+    assert max(counts.values()) <= 25, counts
 
 
 def test_expm_midpoint_derivatives_reach_the_optimum_from_above():
