@@ -331,10 +331,10 @@ def plot_trajectories(problem: seqcvx.Problem, runs: list[Run], title: str) -> F
 
 
 def plot_histories(runs: list[Run], title: str) -> Figure:
-    """Convergence of each seqcvx back-end: merit − final merit, virtual control, step (log scale)."""
+    """Convergence of each seqcvx back-end: merit − final merit, defect and virtual control, step (log)."""
     fig = Figure(figsize=(8.5, 7.5), layout="constrained")
     axes = fig.subplots(3, 1, sharex=True)
-    labels = ("merit − final merit", "virtual control (scaled)", "step (scaled)")
+    labels = ("merit − final merit", "defect (scaled, max)", "step (scaled)")
     for m, run in enumerate(runs):
         history = run.history
         if not history:
@@ -343,8 +343,10 @@ def plot_histories(runs: list[Run], title: str) -> Figure:
         merit = np.array([h.merit for h in history], dtype=float)
         finite = [h.merit for h in history if h.accepted and math.isfinite(h.merit)]
         final = finite[-1] if finite else np.nan
+        # The nonlinear defect of each candidate; the virtual control is 0 whenever the
+        # exact-dynamics subproblem was solvable, so it is drawn only where it was used.
         series = (merit - final,
-                  np.array([h.virtual_control for h in history], dtype=float),
+                  np.array([h.defect for h in history], dtype=float),
                   np.array([h.step for h in history], dtype=float))
         accepted = np.array([h.accepted for h in history])
         for ax, values in zip(axes, series, strict=True):
@@ -353,6 +355,10 @@ def plot_histories(runs: list[Run], title: str) -> Figure:
             ax.semilogy(it, shown, marker=".", color=color, label=run.method)
             if (~accepted).any():
                 ax.semilogy(it[~accepted], shown[~accepted], "x", color=color, label=f"{run.method} rejected")
+        virtual = np.array([h.virtual_control for h in history], dtype=float)
+        if np.any(virtual > 0):
+            axes[1].semilogy(it, np.where(virtual > 0, virtual, np.nan), ":", color=_COLORS[m % len(_COLORS)],
+                             label=f"{run.method} virtual control")
     for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
         ax.set_yscale("log")
