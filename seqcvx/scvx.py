@@ -21,17 +21,17 @@ __all__ = ["solve", "Settings"]
 
 @dataclass(frozen=True)
 class Settings:
-    """Options of :func:`solve`, validated on construction (see :func:`solve`)."""
+    """Options of :func:`solve`, validated on construction; the defaults live in :func:`solve`."""
 
-    max_iterations: int = 100
-    step_tol: float = 1e-6
-    cost_tol: float = 1e-8
-    feasibility_tol: float = 1e-8
-    verify_tol: float = 1e-6
-    virtual_weight: float = 300.0
-    trust_weight: float = 10.0
-    trust_bounds: tuple[float, float] = (1e-3, 1e6)
-    derivatives: Derivatives = "variational"
+    max_iterations: int
+    step_tol: float
+    cost_tol: float
+    feasibility_tol: float
+    verify_tol: float
+    virtual_weight: float
+    trust_weight: float
+    trust_bounds: tuple[float, float]
+    derivatives: Derivatives
 
     def __post_init__(self) -> None:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
@@ -77,6 +77,10 @@ def _initial_reference(problem: Problem, guess: Any) -> tuple[np.ndarray, np.nda
 
 def _scaled_l1(problem: Problem, defect: np.ndarray) -> float:
     return float(np.sum(np.abs(defect / problem.x_scale)))
+
+
+def _scaled_max(problem: Problem, defect: np.ndarray) -> float:
+    return float(np.max(np.abs(defect / problem.x_scale)))
 
 
 class TrustWeight:
@@ -216,7 +220,7 @@ def solve(
         model_merit = candidate.cost + settings.virtual_weight * float(np.sum(np.abs(candidate.virtual)))
         predicted, actual = merit - model_merit, merit - new_merit
         negligible = 1e-12 * (1.0 + abs(merit))
-        worst_defect = float(np.max(np.abs(new_model.defect / problem.x_scale)))
+        worst_defect = _scaled_max(problem, new_model.defect)
         virtual = float(np.max(np.abs(candidate.virtual)))
         if not reference_feasible:
             rho, accepted = math.nan, True
@@ -237,7 +241,7 @@ def solve(
                           or abs(candidate.cost - cost) <= settings.cost_tol * max(1.0, abs(cost))))
         # A null step (no predicted gain) from a feasible reference: the reference is stationary for the model.
         stationary = (reference_feasible and math.isnan(rho) and not accepted
-                      and float(np.max(np.abs(model.defect / problem.x_scale))) <= settings.feasibility_tol)
+                      and _scaled_max(problem, model.defect) <= settings.feasibility_tol)
         if accepted:
             x, u, model, merit, cost = candidate.x, candidate.u, new_model, new_merit, candidate.cost
             reference_feasible = True
@@ -256,7 +260,6 @@ def solve(
         status = Status.SIMULATION_MISMATCH
         message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
     elif status is Status.SUBPROBLEM_FAILED:
-        unsolved = [h.subproblem_status for h in history[-10:] if h.subproblem_status != "optimal"]
         message = (f"{status.message}: solver {solver!r} returned {sorted(set(unsolved))} on "
                    f"{len(unsolved)} of the last {min(10, len(history))} subproblems")
     elif status in (Status.INFEASIBLE, Status.MAX_ITERATIONS):

@@ -102,11 +102,16 @@ def _check_objective(objective: object) -> cp.Expression:
         raise ConstraintError(
             f"'objective' must return a scalar cvxpy expression, got {type(objective).__name__}"
             f"{'' if not isinstance(objective, cp.Expression) else f' of shape {objective.shape}'}.")
-    if not objective.is_convex():
-        raise ConstraintError(f"'objective' is not convex: {objective}.")
-    if not objective.is_dcp(dpp=True):
-        raise ConstraintError(f"'objective' is not DPP: {objective}.")
+    _require_convex(objective, "'objective'", objective.is_convex())
     return objective
+
+
+def _require_convex(item: cp.Expression | cp.Constraint, label: str, convex: bool) -> None:
+    """Raise :class:`ConstraintError` naming ``label`` unless ``item`` is convex and DPP."""
+    if not convex:
+        raise ConstraintError(f"{label} is not convex: {item}.")
+    if not item.is_dcp(dpp=True):
+        raise ConstraintError(f"{label} is not DPP: {item}.")
 
 
 def _check_constraints(constraints: object) -> list[cp.Constraint]:
@@ -124,10 +129,7 @@ def _check_constraints(constraints: object) -> list[cp.Constraint]:
         if not isinstance(constraint, cp.Constraint):
             raise ConstraintError(
                 f"'constraints' item {index} is {type(constraint).__name__}, not a cvxpy constraint.")
-        if not constraint.is_dcp():
-            raise ConstraintError(f"'constraints' item {index} is not convex: {constraint}.")
-        if not constraint.is_dcp(dpp=True):
-            raise ConstraintError(f"'constraints' item {index} is not DPP: {constraint}.")
+        _require_convex(constraint, f"'constraints' item {index}", constraint.is_dcp())
     return constraints
 
 
@@ -399,7 +401,7 @@ class Subproblem:
         -------
         SubproblemSolution
         """
-        # A first-order solver needs only resolve the virtual control below the current defect.
+        # A first-order solver need only resolve the step to a fraction of the reference's defect.
         defect = float(np.max(np.abs(model.defect / self._sx)))
         accuracy = float(np.clip(0.01 * defect, 1e-8, 1e-4))
         program = self.program(x, u, model, trust_weight, virtual=virtual)
