@@ -119,8 +119,12 @@ def rollout(problem: Problem, u: np.ndarray, *, substeps: int = 2) -> np.ndarray
     h = problem.dt / substeps
     for k in range(problem.N):
         state = x[k : k + 1]
-        for _ in range(substeps):
-            state = _rk4_step(problem, state, u[k : k + 1], h)
+        try:
+            for _ in range(substeps):
+                state = _rk4_step(problem, state, u[k : k + 1], h)
+        except Exception as exc:
+            exc.add_note(interval_note(problem, k, x[k], u[k]))
+            raise
         x[k + 1] = state[0]
     return x
 
@@ -182,11 +186,52 @@ def discretize(
     -------
     Discretization
     """
-    if derivatives == "magnus":
-        end, middle = flow(problem, x[:-1], u)
-        A, B = _magnus_matrices(problem, middle, u)
-    elif derivatives == "variational":
-        end, A, B = _variational_flow(problem, x[:-1], u)
-    else:
+    if derivatives not in DERIVATIVES:
         raise ValueError(f"'derivatives' must be one of {DERIVATIVES}, got {derivatives!r}.")
+    try:
+        end, A, B = _linearise(problem, x[:-1], u, derivatives)
+    except Exception as exc:
+        exc.add_note(_failure_location(problem, x, u, derivatives))
+        raise
     return Discretization(A=A, B=B, flow=end, defect=end - x[1:])
+
+
+def _linearise(problem: Problem, x: np.ndarray, u: np.ndarray,
+               derivatives: Derivatives) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """End states and ZOH matrices of the intervals starting at the rows of ``x`` (K, n_x)."""
+    if derivatives == "magnus":
+        end, middle = flow(problem, x, u)
+        return (end, *_magnus_matrices(problem, middle, u))
+    return _variational_flow(problem, x, u)
+
+
+def _failure_location(problem: Problem, x: np.ndarray, u: np.ndarray, derivatives: Derivatives) -> str:
+    """Say on which interval the user's code raises, by linearising the intervals one at a time."""
+    for k in range(problem.N):
+        try:
+            _linearise(problem, x[k : k + 1], u[k : k + 1], derivatives)
+        except Exception:
+            return interval_note(problem, k, x[k], u[k])
+    return "seqcvx: raised on the whole batch of intervals, though on none of them alone"
+
+
+def interval_note(problem: Problem, k: int, x: np.ndarray, u: np.ndarray) -> str:
+    """The note added to an exception raised by the user's code on interval ``k``.
+
+    Parameters
+    ----------
+    problem : Problem
+    k : int
+        Interval index, 0 <= k < N.
+    x : ndarray, shape (n_x,)
+        State at the start of the interval.
+    u : ndarray, shape (n_u,)
+        Control on the interval.
+
+    Returns
+    -------
+    str
+    """
+    return (f"seqcvx: raised on interval {k} (node {k}, t = {problem.t[k]:.6g} s) "
+            f"starting from x = {np.array2string(np.asarray(x), precision=6)} "
+            f"with u = {np.array2string(np.asarray(u), precision=6)}")

@@ -9,6 +9,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+    from .problem import Problem
     from .simulate import Simulation
 
 __all__ = ["Status", "Iterate", "Result"]
@@ -33,6 +36,8 @@ class Status(enum.Enum):
     )
     MAX_ITERATIONS = "iteration limit reached before the step became small"
     SUBPROBLEM_FAILED = "the convex solver kept failing on the subproblem, even with a tighter trust region"
+    TIME_LIMIT = "wall-clock time limit reached before convergence"
+    STOPPED_BY_CALLBACK = "stopped by the callback (it raised StopIteration)"
 
     @property
     def message(self) -> str:
@@ -115,6 +120,8 @@ class Result:
         Wall time of the whole :func:`~seqcvx.solve` call [s].
     solver_time : float
         Wall time spent inside the convex solver, summed over iterations [s].
+    problem : Problem
+        The problem that was solved (names, units and bounds for :meth:`plot`).
     """
 
     t: np.ndarray
@@ -129,6 +136,7 @@ class Result:
     solver: str
     solve_time: float
     solver_time: float
+    problem: Problem = field(repr=False)
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:
@@ -140,3 +148,20 @@ class Result:
             f"iterations={self.iterations}, solve_time={self.solve_time:.3f} s, "
             f"max_node_error={self.simulation.max_node_error:.3g})"
         )
+
+    def plot(self, **options: object) -> Figure:
+        """Figure of the solution: states and controls against time, with their bounds,
+        the nodes, and the re-simulated curves between them.
+
+        Parameters
+        ----------
+        **options
+            Passed to :func:`seqcvx.plots.plot_result` (``panels``, ``title``).
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from .plots import plot_result
+
+        return plot_result(self, self.problem, **options)

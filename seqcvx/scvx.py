@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -11,6 +13,7 @@ import numpy as np
 
 from .discretize import DERIVATIVES, Derivatives, discretize, rollout
 from .errors import ProblemDefinitionError
+from .iteration_log import log_header, log_iterate, log_summary, verbose_output
 from .problem import Problem
 from .result import Iterate, Result, Status
 from .simulate import check_controls, simulate
@@ -32,6 +35,7 @@ class Settings:
     trust_weight: float
     trust_bounds: tuple[float, float]
     derivatives: Derivatives
+    time_limit: float
 
     def __post_init__(self) -> None:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
@@ -47,9 +51,22 @@ class Settings:
             raise ProblemDefinitionError(
                 f"'trust_bounds' must satisfy 0 < low <= trust_weight <= high < inf, "
                 f"got {self.trust_bounds} with trust_weight={self.trust_weight}.")
+        if not (isinstance(self.time_limit, (int, float)) and self.time_limit > 0):
+            raise ProblemDefinitionError(
+                f"'time_limit' must be a positive number of seconds (or None), got {self.time_limit!r}.")
         if self.derivatives not in DERIVATIVES:
             raise ProblemDefinitionError(
                 f"'derivatives' must be one of {DERIVATIVES}, got {self.derivatives!r}.")
+
+
+@contextlib.contextmanager
+def _annotate(note: str) -> Iterator[None]:
+    """Add ``note`` to any exception raised in the block (the user's traceback is kept)."""
+    try:
+        yield
+    except Exception as exc:
+        exc.add_note(note)
+        raise
 
 
 def _initial_reference(problem: Problem, guess: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -134,6 +151,9 @@ def solve(
     trust_weight: float = 10.0,
     trust_bounds: tuple[float, float] = (1e-3, 1e6),
     derivatives: Derivatives = "variational",
+    time_limit: float | None = None,
+    callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None = None,
+    verbose: bool = False,
 ) -> Result:
     """Solve a :class:`~seqcvx.Problem` by successive convexification.
 
@@ -177,21 +197,54 @@ def solve(
     derivatives : {"magnus", "variational"}
         Midpoint Jacobians with a matrix exponential, or exact derivatives of
         the Runge-Kutta flow (see :mod:`seqcvx.discretize`).
+    time_limit : float, optional
+        Wall-clock limit of the iteration [s], checked before each subproblem;
+        reaching it ends the solve with :attr:`Status.TIME_LIMIT`.  No limit by default.
+    callback : callable, optional
+        Called after every iteration as ``callback(iterate, x, u)`` with the
+        :class:`Iterate` record and the reference after the step (shapes
+        (N + 1, n_x) and (N, n_u)).  Raising ``StopIteration`` in it ends the
+        solve with :attr:`Status.STOPPED_BY_CALLBACK`.
+    verbose : bool
+        Print the iteration log (one line per iteration, then a closing block) to
+        standard output.  The log always goes to the ``logging`` logger
+        ``"seqcvx"`` at level INFO (see :mod:`seqcvx.iteration_log`).
 
     Returns
     -------
     Result
-    """
-    start = time.perf_counter()
-    settings = Settings(max_iterations=max_iterations, step_tol=step_tol,
-                        cost_tol=cost_tol,
-                        feasibility_tol=feasibility_tol, verify_tol=verify_tol,
-                        virtual_weight=virtual_weight, trust_weight=trust_weight,
-                        trust_bounds=tuple(trust_bounds), derivatives=derivatives)
-    x, u = _initial_reference(problem, initial_guess)
-    subproblem = Subproblem(problem, solver=solver, virtual_weight=settings.virtual_weight)
+        ``success`` is True only for a converged iteration whose re-simulation agrees
+        with the nodes; otherwise ``status`` and ``message`` say why, and ``x``, ``u``
+        are the last accepted iterate.
 
-    model = discretize(problem, x, u, derivatives=settings.derivatives)
+    Notes
+    -----
+    An exception raised by the user's dynamics, Jacobians, objective, constraints or
+    callback propagates unchanged, with a note naming the iteration and, for the
+    dynamics, the interval where it was raised.
+    """
+    with verbose_output(verbose):
+        return _solve(problem, solver=solver, initial_guess=initial_guess, callback=callback,
+                      settings=Settings(max_iterations=max_iterations, step_tol=step_tol, cost_tol=cost_tol,
+                                        feasibility_tol=feasibility_tol, verify_tol=verify_tol,
+                                        virtual_weight=virtual_weight, trust_weight=trust_weight,
+                                        trust_bounds=tuple(trust_bounds), derivatives=derivatives,
+                                        time_limit=math.inf if time_limit is None else time_limit))
+
+
+def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Settings,
+           callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None) -> Result:
+    """The iteration of :func:`solve`, with validated settings."""
+    start = time.perf_counter()
+    if callback is not None and not callable(callback):
+        raise ProblemDefinitionError(f"'callback' must be callable as callback(iterate, x, u), got {callback!r}.")
+    with _annotate("seqcvx: raised while simulating the initial guess"):
+        x, u = _initial_reference(problem, initial_guess)
+    subproblem = Subproblem(problem, solver=solver, virtual_weight=settings.virtual_weight)
+    log_header(problem, solver)
+
+    with _annotate("seqcvx: raised while linearising about the initial guess (iteration 0)"):
+        model = discretize(problem, x, u, derivatives=settings.derivatives)
     cost, violation = subproblem.evaluate(x, u)
     merit = cost + settings.virtual_weight * _scaled_l1(problem, model.defect)
     # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
@@ -200,6 +253,9 @@ def solve(
     history: list[Iterate] = []
     status = Status.MAX_ITERATIONS
     for iteration in range(1, settings.max_iterations + 1):
+        if time.perf_counter() - start > settings.time_limit:
+            status = Status.TIME_LIMIT
+            break
         weight = trust.value
         # The linearised dynamics imposed exactly: a program half the size, and well conditioned
         # for OSQP.  Only if it cannot be solved does the virtual control come in.
@@ -210,12 +266,16 @@ def solve(
             candidate = replace(candidate, solver_time=candidate.solver_time + spent)
         if not candidate.solved:
             history.append(_record(iteration, candidate, np.nan, np.nan, weight, np.nan, False))
+            if _report(history[-1], x, u, callback):
+                status = Status.STOPPED_BY_CALLBACK
+                break
             if weight >= settings.trust_bounds[1]:
                 status = Status.SUBPROBLEM_FAILED
                 break
             trust.tighten(10.0)
             continue
-        new_model = discretize(problem, candidate.x, candidate.u, derivatives=settings.derivatives)
+        with _annotate(f"seqcvx: raised while linearising about the candidate of iteration {iteration}"):
+            new_model = discretize(problem, candidate.x, candidate.u, derivatives=settings.derivatives)
         new_merit = candidate.cost + settings.virtual_weight * _scaled_l1(problem, new_model.defect)
         model_merit = candidate.cost + settings.virtual_weight * float(np.sum(np.abs(candidate.virtual)))
         predicted, actual = merit - model_merit, merit - new_merit
@@ -245,8 +305,12 @@ def solve(
         if accepted:
             x, u, model, merit, cost = candidate.x, candidate.u, new_model, new_merit, candidate.cost
             reference_feasible = True
+        stop = _report(history[-1], x, u, callback)
         if converged or stationary:
             status = Status.CONVERGED
+            break
+        if stop:
+            status = Status.STOPPED_BY_CALLBACK
             break
 
     unsolved = [h.subproblem_status for h in history[-10:] if h.subproblem_status != "optimal"]
@@ -254,7 +318,8 @@ def solve(
         status = Status.SUBPROBLEM_FAILED  # the convex solver, not the problem, is what failed
     elif status is Status.MAX_ITERATIONS and _defect_stalled(history, settings.feasibility_tol):
         status = Status.INFEASIBLE
-    simulation = simulate(problem, u, x_nodes=x)
+    with _annotate("seqcvx: raised while re-simulating the final iterate"):
+        simulation = simulate(problem, u, x_nodes=x)
     message = status.message
     if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
         status = Status.SIMULATION_MISMATCH
@@ -262,17 +327,33 @@ def solve(
     elif status is Status.SUBPROBLEM_FAILED:
         message = (f"{status.message}: solver {solver!r} returned {sorted(set(unsolved))} on "
                    f"{len(unsolved)} of the last {min(10, len(history))} subproblems")
-    elif status in (Status.INFEASIBLE, Status.MAX_ITERATIONS):
+    elif status in (Status.INFEASIBLE, Status.MAX_ITERATIONS, Status.TIME_LIMIT):
         defect = np.abs(model.defect / problem.x_scale)
         k, j = np.unravel_index(np.argmax(defect), defect.shape)
         message = (f"{status.message}; largest scaled defect {defect[k, j]:.3g} in state "
                    f"{problem.state_names[j]} on interval {k} (t = {problem.t[k]:.4g} s)")
-    return Result(
+    result = Result(
         t=problem.t, x=x, u=u, cost=cost, status=status, message=message,
         iterations=len(history), history=history, simulation=simulation, solver=solver,
         solve_time=time.perf_counter() - start,
-        solver_time=float(sum(h.solver_time for h in history)),
+        solver_time=float(sum(h.solver_time for h in history)), problem=problem,
     )
+    log_summary(result)
+    return result
+
+
+def _report(record: Iterate, x: np.ndarray, u: np.ndarray,
+            callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None) -> bool:
+    """Log ``record`` and pass it to the callback; True if the callback asks to stop."""
+    log_iterate(record)
+    if callback is None:
+        return False
+    try:
+        with _annotate(f"seqcvx: raised by the callback at iteration {record.iteration}"):
+            callback(record, x.copy(), u.copy())
+    except StopIteration:
+        return True
+    return False
 
 
 def _defect_stalled(history: list[Iterate], tolerance: float, window: int = 10) -> bool:

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from .discretize import interval_note
 from .errors import ProblemDefinitionError
 from .problem import Problem
 
@@ -113,11 +114,15 @@ def simulate(
     t_fine, x_fine = [], []
     for k in range(problem.N):
         uk = u[k : k + 1]
-        sol = solve_ivp(
-            lambda _, y, uk=uk: dynamics(y[None, :], uk)[0],
-            (t[k], t[k + 1]), x[k], method="DOP853", rtol=rtol, atol=atol_scaled,
-            t_eval=t[k] + fine * (t[k + 1] - t[k]), first_step=t[k + 1] - t[k],
-        )
+        try:
+            sol = solve_ivp(
+                lambda _, y, uk=uk: dynamics(y[None, :], uk)[0],
+                (t[k], t[k + 1]), x[k], method="DOP853", rtol=rtol, atol=atol_scaled,
+                t_eval=t[k] + fine * (t[k + 1] - t[k]), first_step=t[k + 1] - t[k],
+            )
+        except Exception as exc:
+            exc.add_note(interval_note(problem, k, x[k], u[k]))
+            raise
         if not sol.success or not np.all(np.isfinite(sol.y)):
             raise RuntimeError(f"re-simulation failed on interval {k} (t = {t[k]:.6g} s): {sol.message}")
         x[k + 1] = sol.y[:, -1]

@@ -1,0 +1,111 @@
+"""The iteration log: one line per iteration as it happens, then a closing block.
+
+Everything goes through the ``logging`` logger ``"seqcvx"`` at level INFO, so an
+application can route or silence it.  By default nothing is printed (Python's
+root logger shows only warnings); ``solve(..., verbose=True)`` attaches a handler
+that prints to standard output for the duration of the call.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import sys
+from collections.abc import Iterator
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .problem import Problem
+    from .result import Iterate, Result
+
+__all__ = ["LOGGER", "verbose_output", "log_header", "log_iterate", "log_summary"]
+
+#: The logger of the iteration log.
+LOGGER = logging.getLogger("seqcvx")
+
+_COLUMNS = (("iter", 5), ("merit", 16), ("cost", 16), ("virtual", 9), ("defect", 9), ("step", 9),
+            ("weight", 9), ("rho", 8), ("acc", 4), ("ms", 8))
+
+
+@contextlib.contextmanager
+def verbose_output(enabled: bool, stream: object = None) -> Iterator[None]:
+    """Print the log to ``stream`` (default standard output) inside the block, if ``enabled``.
+
+    Parameters
+    ----------
+    enabled : bool
+        Whether to print; if False the block runs with logging as configured.
+    stream : file-like, optional
+        Where to print; defaults to ``sys.stdout`` at the time of entry.
+    """
+    if not enabled:
+        yield
+        return
+    handler = logging.StreamHandler(sys.stdout if stream is None else stream)
+    handler.setFormatter(logging.Formatter("%(message)s"))
+    previous_level, previous_propagate = LOGGER.level, LOGGER.propagate
+    LOGGER.addHandler(handler)
+    LOGGER.setLevel(logging.INFO)
+    LOGGER.propagate = False  # the line is printed once, not again by a root handler
+    try:
+        yield
+    finally:
+        LOGGER.removeHandler(handler)
+        LOGGER.setLevel(previous_level)
+        LOGGER.propagate = previous_propagate
+
+
+def _number(value: float, width: int, digits: int) -> str:
+    return f"{'-':>{width}}" if not math.isfinite(value) else f"{value:>{width}.{digits}e}"
+
+
+def log_header(problem: Problem, solver: str) -> None:
+    """Log the problem's size and the column titles.
+
+    Parameters
+    ----------
+    problem : Problem
+    solver : str
+        Name of the convex solver.
+    """
+    LOGGER.info("seqcvx: %s, N = %d, n_x = %d, n_u = %d, solver %s",
+                problem.name, problem.N, problem.n_x, problem.n_u, solver)
+    LOGGER.info("".join(f"{title:>{width}}" for title, width in _COLUMNS))
+
+
+def log_iterate(record: Iterate) -> None:
+    """Log one iteration as a line under the columns of :func:`log_header`.
+
+    Parameters
+    ----------
+    record : Iterate
+    """
+    accepted = "yes" if record.accepted else "no"
+    if record.subproblem_status != "optimal":
+        accepted += f" ({record.subproblem_status})"
+    rho = f"{'-':>8}" if not math.isfinite(record.rho) else f"{record.rho:>8.3f}"
+    LOGGER.info(
+        "%5d%s%s%s%s%s%s%s%4s  %6.1f",
+        record.iteration, _number(record.merit, 16, 8), _number(record.model_cost, 16, 8),
+        _number(record.virtual_control, 9, 1), _number(record.defect, 9, 1), _number(record.step, 9, 1),
+        _number(record.trust_weight, 9, 1), rho, accepted, 1e3 * record.solver_time,
+    )
+
+
+def log_summary(result: Result) -> None:
+    """Log the closing block: status, cost, counts, times and the re-simulation verdict.
+
+    Parameters
+    ----------
+    result : Result
+    """
+    simulation = result.simulation
+    verdict = "agrees with the nodes" if result.success else "does not confirm a solution"
+    LOGGER.info("status: %s (%s)", result.status.name, result.message)
+    LOGGER.info("cost: %.10g after %d iterations, %.3f s (%.3f s in %s)", result.cost, result.iterations,
+                result.solve_time, result.solver_time, result.solver)
+    terminal = ", ".join(f"{name} {error:.2g}" for name, error in
+                         zip(result.problem.state_names, simulation.terminal_error, strict=True))
+    LOGGER.info("re-simulation: largest scaled node error %.3g, terminal error (%s): %s",
+                simulation.max_node_error, terminal, verdict)
