@@ -8,11 +8,15 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .discretize import interval_note
+from .discretize import interval_note, rollout
 from .errors import ProblemDefinitionError
 from .problem import Problem
+from .shooting import shooting_simulation
 
-__all__ = ["Simulation", "simulate", "check_controls"]
+__all__ = ["Simulation", "simulate", "check_controls", "SIMULATION_METHODS"]
+
+#: The ways :func:`simulate` can integrate.
+SIMULATION_METHODS = ("shooting", "sequential")
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,26 @@ class Simulation:
 
 
 def check_controls(problem: Problem, u: Any, name: str = "u") -> np.ndarray:
-    """Return ``u`` as a finite float array of shape (N, n_u), or raise naming ``name``."""
+    """Validate controls for ``problem``.
+
+    Parameters
+    ----------
+    problem : Problem
+    u : array_like, shape (N, n_u)
+        Controls; with one control, shape ``(N,)`` is accepted too.
+    name : str
+        Name of the argument, used in the error message.
+
+    Returns
+    -------
+    ndarray, shape (N, n_u)
+        ``u`` as a float array.
+
+    Raises
+    ------
+    ProblemDefinitionError
+        If ``u`` has another shape or a non-finite entry.
+    """
     u = np.asarray(u, dtype=float)
     if problem.n_u == 1 and u.shape == (problem.N,):
         u = u[:, None]
@@ -74,12 +97,16 @@ def simulate(
     rtol: float = 1e-10,
     atol: float = 1e-12,
     samples: int = 10,
+    method: str = "shooting",
 ) -> Simulation:
     """Re-simulate the nonlinear dynamics from ``x0`` under ZOH controls.
 
-    Each interval is integrated separately with DOP853 so the control
-    discontinuities at the nodes cost no accuracy; the states between nodes
-    come from the integrator's dense output at ``samples`` points per interval.
+    Each interval is integrated separately with DOP853, so the control
+    discontinuities at the nodes cost no accuracy.  By default all intervals are
+    integrated at once and joined by Newton shooting (:mod:`seqcvx.shooting`),
+    starting from ``x_nodes``; where that does not reach the tolerance, and with
+    ``method="sequential"``, each interval is integrated in turn by ``solve_ivp``
+    (DOP853, adaptive steps, dense output for the states between nodes).
 
     Parameters
     ----------
@@ -89,11 +116,14 @@ def simulate(
     x_nodes : ndarray, shape (N + 1, n_x), optional
         Node states to compare against (for example a solution's ``x``).
     rtol : float
-        Relative tolerance of ``solve_ivp``.
+        Relative tolerance per interval.
     atol : float
-        Absolute tolerance of ``solve_ivp``, in scaled units (multiplied by ``x_scale``).
+        Absolute tolerance per interval, in scaled units (multiplied by ``x_scale``).
     samples : int
         Points per interval on the fine grid used for between-node checks.
+    method : {"shooting", "sequential"}
+        Batched Newton shooting (falling back to ``"sequential"``), or ``solve_ivp``
+        interval by interval.
 
     Returns
     -------
@@ -106,6 +136,37 @@ def simulate(
             raise ProblemDefinitionError(
                 f"'x_nodes' must have shape ({problem.N + 1}, {problem.n_x}), got {x_nodes.shape}."
             )
+    if method not in SIMULATION_METHODS:
+        raise ProblemDefinitionError(f"'method' must be one of {SIMULATION_METHODS}, got {method!r}.")
+    shot = None
+    if method == "shooting":
+        guess = rollout(problem, u) if x_nodes is None else x_nodes
+        try:
+            shot = shooting_simulation(problem, u, guess, rtol=rtol, atol=atol, samples=samples)
+        except Exception:  # noqa: BLE001 - the interval-by-interval path reports the user's error precisely
+            shot = None
+    if shot is None:
+        x, t_fine, x_fine = _interval_by_interval(problem, u, rtol, atol, samples)
+    else:
+        x, fine = shot
+        offsets = np.arange(1, samples + 1) * (problem.dt / samples)
+        t_fine = np.concatenate([problem.t[:1], (problem.t[:-1, None] + offsets[None, :]).ravel()])
+        x_fine = np.concatenate([x[:1], fine.transpose(1, 0, 2).reshape(-1, problem.n_x)])
+    lower, upper = problem.x_bounds
+    bound_violation = np.max(np.fmax(lower - x_fine, x_fine - upper).clip(min=0.0), axis=0)
+    if x_nodes is None:
+        node_error, terminal, worst = None, np.zeros(problem.n_x), 0.0
+    else:
+        node_error = x - x_nodes
+        terminal = node_error[-1]
+        worst = float(np.max(np.abs(node_error) / problem.x_scale))
+    return Simulation(t=problem.t, x=x, u=u, t_fine=t_fine, x_fine=x_fine, node_error=node_error,
+                      terminal_error=terminal, max_node_error=worst, bound_violation=bound_violation)
+
+
+def _interval_by_interval(problem: Problem, u: np.ndarray, rtol: float, atol: float,
+                          samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Node states (N + 1, n_x), fine times and fine states from one ``solve_ivp`` call per interval."""
     t = problem.t
     x = np.empty((problem.N + 1, problem.n_x))
     x[0] = problem.x0
@@ -128,15 +189,4 @@ def simulate(
         x[k + 1] = sol.y[:, -1]
         t_fine.append(sol.t[:-1])
         x_fine.append(sol.y[:, :-1].T)
-    t_fine = np.concatenate(t_fine + [t[-1:]])
-    x_fine = np.concatenate(x_fine + [x[-1:]])
-    lower, upper = problem.x_bounds
-    bound_violation = np.max(np.fmax(lower - x_fine, x_fine - upper).clip(min=0.0), axis=0)
-    if x_nodes is None:
-        node_error, terminal, worst = None, np.zeros(problem.n_x), 0.0
-    else:
-        node_error = x - x_nodes
-        terminal = node_error[-1]
-        worst = float(np.max(np.abs(node_error) / problem.x_scale))
-    return Simulation(t=t, x=x, u=u, t_fine=t_fine, x_fine=x_fine, node_error=node_error,
-                      terminal_error=terminal, max_node_error=worst, bound_violation=bound_violation)
+    return x, np.concatenate(t_fine + [t[-1:]]), np.concatenate(x_fine + [x[-1:]])

@@ -1,0 +1,190 @@
+"""Forward simulation of every interval at once: an accurate batched flow plus Newton shooting.
+
+A forward simulation ``s_0 = x0``, ``s_{k+1} = Φ_k(s_k)`` is sequential, and one
+``solve_ivp`` call per interval costs about half a millisecond of Python overhead.
+Here the same trajectory is found with a few calls on the whole batch:
+
+1. ``Φ_k`` is the Dormand–Prince 8(5,3) Runge–Kutta method (the coefficients of
+   scipy's DOP853) with a fixed number ``m`` of steps per interval, applied to all
+   intervals at once.  ``m`` is doubled until the ``m``- and ``2m``-step results agree
+   to the tolerance on every interval (so the ``2m``-step result is about 255 times
+   more accurate than that).
+2. The shooting equations ``R_k(s) = Φ_k(s_k) - s_{k+1} = 0`` are solved by Newton's
+   method, starting from the given node states: the correction obeys the linear
+   recursion ``δ_{k+1} = A_k δ_k + R_k`` with the interval sensitivities ``A_k``.
+
+The result is accepted only when every residual ``R_k`` is below the tolerance, so
+the returned states are a forward simulation up to per-interval errors of the same
+size as an adaptive integrator's.  If the steps stop agreeing (a stiff or explosive
+problem) or Newton does not converge, :func:`shooting_simulation` returns ``None``
+and the caller integrates interval by interval instead.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.integrate._ivp import dop853_coefficients as _dop853
+
+from .discretize import discretize
+from .problem import Problem
+
+__all__ = ["accurate_flow", "shooting_simulation", "transcription_rollout", "propagate"]
+
+_STAGES = _dop853.N_STAGES
+_A = _dop853.A[:_STAGES, :_STAGES]
+_B = _dop853.B
+_MAX_STEPS = 1280
+_NEWTON_PASSES = 6
+
+
+def _dop853_step(problem: Problem, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
+    """One DOP853 step of length ``h`` for a batch; x (K, n_x), u (K, n_u)."""
+    k = np.empty((_STAGES,) + x.shape)
+    k[0] = problem.f(x, u)
+    for s in range(1, _STAGES):
+        k[s] = problem.f(x + h * np.tensordot(_A[s, :s], k[:s], axes=1), u)
+    return x + h * np.tensordot(_B, k, axes=1)
+
+
+def accurate_flow(problem: Problem, x: np.ndarray, u: np.ndarray, steps: int,
+                  samples: int = 1) -> np.ndarray:
+    """States along each interval under DOP853 with ``steps`` equal steps per interval.
+
+    Parameters
+    ----------
+    problem : Problem
+    x : ndarray, shape (K, n_x)
+        Start states, one interval per row.
+    u : ndarray, shape (K, n_u)
+        Constant controls.
+    steps : int
+        Steps per interval; a multiple of ``samples``.
+    samples : int
+        Equally spaced points returned per interval (after the start).
+
+    Returns
+    -------
+    ndarray, shape (samples, K, n_x)
+        States at ``t_k + j * dt / samples`` for ``j = 1 .. samples``; the last is the end state.
+    """
+    h = problem.dt / steps
+    out = np.empty((samples,) + x.shape)
+    stride = steps // samples
+    for step in range(1, steps + 1):
+        x = _dop853_step(problem, x, u, h)
+        if step % stride == 0:
+            out[step // stride - 1] = x
+    return out
+
+
+def _close(a: np.ndarray, b: np.ndarray, scale: np.ndarray, rtol: float, atol: float) -> bool:
+    return bool(np.all(np.abs(a - b) <= atol * scale + rtol * np.abs(b)))
+
+
+def shooting_simulation(
+    problem: Problem, u: np.ndarray, guess: np.ndarray, *, rtol: float, atol: float, samples: int,
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """Forward simulation of ``u`` from ``x0`` by Newton shooting on the batched DOP853 flow.
+
+    Parameters
+    ----------
+    problem : Problem
+    u : ndarray, shape (N, n_u)
+        Zero-order-hold controls.
+    guess : ndarray, shape (N + 1, n_x)
+        Starting point for Newton's method (for example a solution's node states).
+    rtol, atol : float
+        Per-interval tolerance: relative, and absolute in scaled units (times ``x_scale``).
+    samples : int
+        Points per interval returned on the fine grid.
+
+    Returns
+    -------
+    (x, fine) or None
+        ``x`` of shape (N + 1, n_x): the simulated node states; ``fine`` of shape
+        (samples, N, n_x): the states at ``t_k + j * dt / samples``, ``j = 1 .. samples``.
+        None if the flow or Newton's method did not reach the tolerance.
+    """
+    scale = problem.x_scale
+    steps = samples * max(1, int(np.ceil(problem.substeps / (2 * samples))))
+    s = np.array(guess, dtype=float)
+    s[0] = problem.x0
+    coarse = accurate_flow(problem, s[:-1], u, steps, samples)
+    while True:
+        fine = accurate_flow(problem, s[:-1], u, 2 * steps, samples)
+        if _close(coarse[-1], fine[-1], scale, rtol, atol):
+            break
+        steps *= 2
+        if 2 * steps > _MAX_STEPS:
+            return None
+        coarse = fine
+    steps *= 2
+    for _ in range(_NEWTON_PASSES):
+        residual = fine[-1] - s[1:]
+        if _close(fine[-1], s[1:], scale, rtol, atol):
+            return s, fine
+        s[1:] += propagate(discretize(problem, s, u).A, residual)
+        fine = accurate_flow(problem, s[:-1], u, steps, samples)
+    return None
+
+
+def propagate(A: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """Solve the linear recursion ``δ_0 = 0``, ``δ_{k+1} = A_k δ_k + r_k`` by a parallel prefix scan.
+
+    The affine maps ``δ ↦ A_k δ + r_k`` are composed in ``ceil(log2 N)`` batched
+    steps instead of a Python loop over the intervals.
+
+    Parameters
+    ----------
+    A : ndarray, shape (N, n, n)
+    residual : ndarray, shape (N, n)
+        The ``r_k``.
+
+    Returns
+    -------
+    ndarray, shape (N, n)
+        ``δ_1 … δ_N``.
+    """
+    A, b = A.copy(), residual.copy()
+    offset = 1
+    while offset < len(b):
+        b[offset:] = b[offset:] + np.einsum("kij,kj->ki", A[offset:], b[:-offset])
+        A[offset:] = A[offset:] @ A[:-offset]
+        offset *= 2
+    return b
+
+
+def transcription_rollout(problem: Problem, u: np.ndarray, *, rtol: float = 1e-10,
+                          atol: float = 1e-12, passes: int = 8) -> np.ndarray | None:
+    """Node states of the transcription's own RK4 flow from ``x0`` under ``u``, by Newton shooting.
+
+    The same states as stepping ``problem.substeps`` RK4 steps per interval in turn,
+    found with a few batched linearisations (starting from ``x0`` at every node).
+
+    Parameters
+    ----------
+    problem : Problem
+    u : ndarray, shape (N, n_u)
+    rtol, atol : float
+        Tolerance on every interval's defect, relative and absolute in scaled units.
+    passes : int
+        Largest number of Newton passes.
+
+    Returns
+    -------
+    ndarray, shape (N + 1, n_x), or None
+        None if Newton's method did not reach the tolerance (or the dynamics failed on
+        an iterate far from the trajectory): the caller then steps the intervals in turn.
+    """
+    s = np.tile(problem.x0, (problem.N + 1, 1))
+    try:
+        for _ in range(passes):
+            model = discretize(problem, s, u)
+            if _close(model.flow, s[1:], problem.x_scale, rtol, atol):
+                return s
+            s[1:] += propagate(model.A, model.defect)
+            if not np.all(np.isfinite(s)):
+                return None
+    except Exception:  # noqa: BLE001 - stepping in turn reports any error of the user's code precisely
+        return None
+    return None

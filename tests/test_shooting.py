@@ -1,0 +1,59 @@
+"""Batched forward simulation (:mod:`seqcvx.shooting`) against stepping the intervals in turn."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import seqcvx
+from seqcvx.discretize import rollout
+from seqcvx.shooting import propagate, shooting_simulation, transcription_rollout
+
+
+def test_propagate_matches_the_loop():
+    rng = np.random.default_rng(3)
+    A = 0.6 * rng.normal(size=(37, 3, 3))
+    r = rng.normal(size=(37, 3))
+    delta, expected = np.zeros(3), []
+    for k in range(37):
+        delta = A[k] @ delta + r[k]
+        expected.append(delta)
+    np.testing.assert_allclose(propagate(A, r), np.array(expected), rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("N", [30, 300])
+def test_transcription_rollout_equals_stepping_in_turn(N):
+    problem = seqcvx.electric_car(N)
+    rng = np.random.default_rng(N)
+    for u in (seqcvx.seed_pulse(N), rng.uniform(-1.0, 1.0, (N, 1))):
+        x = transcription_rollout(problem, u)
+        assert x is not None
+        expected = rollout(problem, u, substeps=problem.substeps)
+        assert np.max(np.abs(x - expected) / problem.x_scale) < 1e-9
+
+
+def test_shooting_simulation_equals_solve_ivp_interval_by_interval():
+    problem = seqcvx.electric_car(60)
+    u = seqcvx.seed_pulse(60)
+    batched = seqcvx.simulate(problem, u)
+    sequential = seqcvx.simulate(problem, u, method="sequential")
+    np.testing.assert_allclose(batched.t_fine, sequential.t_fine, rtol=0, atol=1e-12)
+    assert np.max(np.abs(batched.x - sequential.x) / problem.x_scale) < 1e-9
+    # Between nodes solve_ivp's dense output (not its steps) is compared: accurate to about 1e-9.
+    assert np.max(np.abs(batched.x_fine - sequential.x_fine) / problem.x_scale) < 1e-8
+    # On this grid the pulse covers 1-2 s: 11.0590 m on 140.4645 kJ.
+    assert batched.x[-1, 2] == pytest.approx(11.059035, abs=1e-5)
+    assert batched.x[-1, 3] == pytest.approx(140.464468, abs=1e-5)
+
+
+def test_shooting_gives_up_on_an_unreachable_tolerance():
+    problem = seqcvx.electric_car(20)
+    u = seqcvx.seed_pulse(20)
+    guess = rollout(problem, u)
+    assert shooting_simulation(problem, u, guess, rtol=0.0, atol=1e-30, samples=5) is None
+
+
+def test_simulate_rejects_an_unknown_method():
+    problem = seqcvx.electric_car(10)
+    with pytest.raises(seqcvx.ProblemDefinitionError, match="'method' must be one of"):
+        seqcvx.simulate(problem, seqcvx.seed_pulse(10), method="euler")
