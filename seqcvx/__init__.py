@@ -1,7 +1,7 @@
 """seqcvx: nonlinear optimal control by successive convexification, verified by re-simulation."""
 
 from .errors import ConstraintError, DynamicsError, ProblemDefinitionError, SolverUnavailableError
-from .models import electric_car, seed_pulse, van_der_pol
+from .models import brachistochrone, double_integrator, electric_car, seed_pulse, van_der_pol
 from .problem import Problem
 from .result import Iterate, Result, Status
 from .scvx import solve
@@ -9,7 +9,7 @@ from .simulate import Simulation, simulate
 
 __all__ = [
     "Problem", "solve", "simulate", "Result", "Status", "Iterate", "Simulation",
-    "electric_car", "seed_pulse", "van_der_pol",
+    "electric_car", "seed_pulse", "van_der_pol", "double_integrator", "brachistochrone",
     "ProblemDefinitionError", "DynamicsError", "ConstraintError", "SolverUnavailableError",
 ]
 __version__ = "0.1.0"
