@@ -47,8 +47,11 @@ class ConicProgram:
     P : scipy.sparse.csc_array, shape (n, n)
         Upper triangle of the quadratic cost.
     q : ndarray, shape (n,)
+        Linear cost.
     A : scipy.sparse.csc_array, shape (m, n)
+        Constraint matrix.
     b : ndarray, shape (m,)
+        Constraint right-hand side: ``A z + s = b`` with ``s`` in the cones.
     cones : list of (str, int)
         Cone kinds (``"zero"``, ``"nonneg"``, ``"soc"``, ``"exp"``, ``"psd"``, ``"pow"``) and
         sizes, in row order; ``"pow"`` entries carry their exponent as a third item.
@@ -68,7 +71,18 @@ class ConicProgram:
 
 @dataclass(frozen=True)
 class BackendSolution:
-    """What a back-end returns: normalised status, primal solution z (None unless solved), solver time [s]."""
+    """What a back-end returns for one :class:`ConicProgram`.
+
+    Attributes
+    ----------
+    status : str
+        Normalised status: ``"optimal"``, ``"optimal_inaccurate"``, ``"infeasible"``,
+        ``"unbounded"``, ``"max_iterations"``, ... or ``"error: <solver's status>"``.
+    z : ndarray, shape (n,) or None
+        Primal solution; None unless the status is ``"optimal"`` or ``"optimal_inaccurate"``.
+    solver_time : float
+        Time inside the solver [s].
+    """
 
     status: str
     z: np.ndarray | None
@@ -117,7 +131,11 @@ class ClarabelBackend:
         return out
 
     def solve(self, program: ConicProgram, *, accuracy: float) -> BackendSolution:
-        """Solve ``program`` to Clarabel's default tolerances (1e-8); ``accuracy`` is not needed."""
+        """Solve ``program`` to Clarabel's default tolerances (1e-8); ``accuracy`` is not needed.
+
+        The time reported includes Clarabel's data update (its re-equilibration of the program).
+        """
+        start = time.perf_counter()
         if self._solver is None:
             settings = self._clarabel.DefaultSettings()
             settings.verbose = False
@@ -126,7 +144,6 @@ class ClarabelBackend:
                 program.P, program.q, program.A, program.b, self._cones(program), settings)
         else:
             self._solver.update(P=program.P.data, q=program.q, A=program.A.data, b=program.b)
-        start = time.perf_counter()
         solution = self._solver.solve()
         elapsed = time.perf_counter() - start
         status = self.STATUS_MAP.get(str(solution.status), f"error: {solution.status}")
@@ -179,13 +196,17 @@ class OSQPBackend:
         return lower, program.b
 
     def solve(self, program: ConicProgram, *, accuracy: float) -> BackendSolution:
-        """Solve ``program`` to absolute and relative tolerance ``accuracy``."""
+        """Solve ``program`` to absolute and relative tolerance ``accuracy``.
+
+        The time reported includes OSQP's setup or data update, as for Clarabel.
+        """
         if not program.is_qp:
             kinds = sorted({kind for kind, *_ in program.cones} - {"zero", "nonneg"})
             raise SolverUnavailableError(
                 f"solver 'osqp' handles only linear constraints, but the constraints need {kinds} "
                 "cones; use solver='clarabel'.")
         lower, upper = self._limits(program)
+        start = time.perf_counter()
         if self._solver is None:
             self._solver = self._osqp.OSQP()
             self._solver.setup(_int32(program.P), program.q, _int32(program.A), lower, upper,
@@ -197,7 +218,7 @@ class OSQPBackend:
                 self._solver.warm_start(x=self._last[0], y=self._last[1])
         result = self._solver.solve(raise_error=False)
         status = self.STATUS_MAP.get(result.info.status, f"error: {result.info.status}")
-        elapsed = float(result.info.run_time)
+        elapsed = time.perf_counter() - start
         if status not in SOLVED:
             return BackendSolution(status, None, elapsed)
         self._last = (result.x.copy(), result.y.copy())
@@ -261,8 +282,14 @@ def _importable(module: str) -> bool:
 
 
 def available_solvers() -> list[str]:
-    """Names accepted by :func:`~seqcvx.solve`'s ``solver``: the native back-ends that import,
-    then every other installed cvxpy solver (lower case)."""
+    """Names accepted by the ``solver`` argument of :func:`~seqcvx.solve`.
+
+    Returns
+    -------
+    list of str
+        The native back-ends that import (``"clarabel"``, ``"osqp"``), then every
+        other installed cvxpy solver, sorted, in lower case.
+    """
     import cvxpy as cp
 
     native = [name for name, (module, _) in _NATIVE.items() if _importable(module)]
@@ -271,7 +298,24 @@ def available_solvers() -> list[str]:
 
 
 def make_backend(name: str) -> ClarabelBackend | OSQPBackend | CvxpyBackend:
-    """The back-end for solver ``name``, or :class:`SolverUnavailableError` listing the ones that work."""
+    """The back-end for solver ``name``.
+
+    Parameters
+    ----------
+    name : str
+        Solver name, case-insensitive; one of :func:`available_solvers`.
+
+    Returns
+    -------
+    ClarabelBackend or OSQPBackend or CvxpyBackend
+        A new back-end, with a ``solve(program, *, accuracy)`` method returning a
+        :class:`BackendSolution`.
+
+    Raises
+    ------
+    SolverUnavailableError
+        If ``name`` is not a string or not an available solver (the message lists those that are).
+    """
     if not isinstance(name, str):
         raise SolverUnavailableError(f"'solver' must be a string, got {name!r}.")
     key = name.lower()

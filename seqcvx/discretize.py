@@ -26,7 +26,7 @@ reference satisfies the nonlinear dynamics at the nodes.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -35,6 +35,7 @@ from .problem import Problem
 
 __all__ = ["Discretization", "DERIVATIVES", "discretize", "flow", "rollout"]
 
+#: The accepted values of ``derivatives`` (see the module docstring).
 DERIVATIVES = ("magnus", "variational")
 Derivatives = Literal["magnus", "variational"]
 
@@ -189,11 +190,41 @@ def discretize(
     if derivatives not in DERIVATIVES:
         raise ValueError(f"'derivatives' must be one of {DERIVATIVES}, got {derivatives!r}.")
     try:
-        end, A, B = _linearise(problem, x[:-1], u, derivatives)
-    except Exception as exc:
-        exc.add_note(_failure_location(problem, x, u, derivatives))
-        raise
+        with np.errstate(all="ignore"):
+            end, A, B = _linearise(_Unchecked(problem), x[:-1], u, derivatives)
+        sound = (end.shape == x[1:].shape and A.shape == (problem.N, problem.n_x, problem.n_x)
+                 and B.shape == (problem.N, problem.n_x, problem.n_u)
+                 and all(np.isrealobj(m) and np.all(np.isfinite(m)) for m in (end, A, B)))
+    except Exception:  # noqa: BLE001 - the checked evaluation below reports it precisely
+        sound = False
+    if not sound:
+        try:
+            end, A, B = _linearise(problem, x[:-1], u, derivatives)
+        except Exception as exc:
+            exc.add_note(_failure_location(problem, x, u, derivatives))
+            raise
     return Discretization(A=A, B=B, flow=end, defect=end - x[1:])
+
+
+class _Unchecked:
+    """``problem`` with the dynamics and Jacobians evaluated without per-call checks.
+
+    The per-call shape and finiteness checks cost as much as a small model; a
+    linearisation checks its results once instead and, if they are not sound,
+    repeats the evaluation with the checks, which name the culprit.
+    """
+
+    def __init__(self, problem: Problem) -> None:
+        self._problem = problem
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._problem, name)
+
+    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self._problem.f(x, u, checked=False)
+
+    def jac(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._problem.jac(x, u, checked=False)
 
 
 def _linearise(problem: Problem, x: np.ndarray, u: np.ndarray,

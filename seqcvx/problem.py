@@ -82,7 +82,9 @@ class Problem:
 
     The dynamics are nonlinear; the objective and the constraints must be
     convex in the node variables, written with cvxpy.  Only the dynamics are
-    linearised by :func:`~seqcvx.solve`.
+    linearised by :func:`~seqcvx.solve`.  The validated parameters are kept as
+    attributes of the same name (``x0`` as a float array; the normalised ones are
+    listed under Attributes); :attr:`dt` and :attr:`t` give the grid.
 
     Parameters
     ----------
@@ -132,6 +134,22 @@ class Problem:
         Units used in plot labels.
     name : str, optional
         Name of the problem.
+
+    Attributes
+    ----------
+    n_x : int
+        Number of states, the length of ``x0``.
+    x_bounds, u_bounds : tuple of (ndarray, ndarray)
+        The validated ``(lower, upper)`` bounds, shapes ``(n_x,)`` and ``(n_u,)``,
+        ``-inf``/``inf`` where there are none.
+    x_scale, u_scale : ndarray
+        The scales in use, shapes ``(n_x,)`` and ``(n_u,)`` (given or by default).
+    substeps : int
+        Runge-Kutta 4 steps per interval in use (given or by default).
+    state_names, control_names : tuple of str
+        Labels; by default ``("x0", "x1", ...)`` and ``("u0", ...)``.
+    state_units, control_units : tuple of str
+        Units; empty strings by default.
     """
 
     def __init__(
@@ -224,9 +242,14 @@ class Problem:
         return np.linspace(0.0, self.horizon, self.N + 1)
 
     def default_controls(self) -> np.ndarray:
-        """Controls at the middle of their bounds, shape (N, n_u).
+        """Controls at the middle of their bounds, the same on every interval.
 
-        An infinite bound is replaced by 0 (or by the finite bound, if that lies beyond 0).
+        An infinite bound is replaced by 0 (or by the finite bound, if that lies beyond 0):
+        bounds ``(-inf, inf)`` give 0, ``(-inf, 5)`` give 2.5 and ``(-inf, -3)`` give -3.
+
+        Returns
+        -------
+        ndarray, shape (N, n_u)
         """
         lower, upper = self.u_bounds
         low = np.where(np.isfinite(lower), lower, np.minimum(upper, 0.0))
@@ -234,19 +257,31 @@ class Problem:
         middle = np.where(np.isfinite(low) & np.isfinite(high), 0.5 * (low + high), 0.0)
         return np.tile(middle, (self.N, 1))
 
-    def f(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def f(self, x: np.ndarray, u: np.ndarray, *, checked: bool = True) -> np.ndarray:
         """Evaluate the dynamics, checking the shape and finiteness of the result.
 
         Parameters
         ----------
         x : ndarray, shape (K, n_x)
+            States, one evaluation per row.
         u : ndarray, shape (K, n_u)
+            Controls, one evaluation per row.
+        checked : bool
+            Check the result (False: the caller checks what it computes from it).
 
         Returns
         -------
         ndarray, shape (K, n_x)
+            ``dx/dt`` at each row.
+
+        Raises
+        ------
+        DynamicsError
+            If ``dynamics`` returns the wrong shape or a non-finite value.
         """
         dx = np.asarray(self.dynamics(x, u))
+        if not checked:
+            return dx
         if dx.shape != x.shape:
             raise DynamicsError(
                 f"'dynamics' returned shape {dx.shape} for x of shape {x.shape}; "
@@ -262,13 +297,18 @@ class Problem:
                 )
         return dx
 
-    def jac(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def jac(self, x: np.ndarray, u: np.ndarray, *, checked: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """Partial derivatives of the dynamics, from ``jacobians`` or by complex step.
 
         Parameters
         ----------
         x : ndarray, shape (K, n_x)
+            States, one evaluation per row.
         u : ndarray, shape (K, n_u)
+            Controls, one evaluation per row.
+        checked : bool
+            Check the results' shapes and finiteness (False: the caller checks what it
+            computes from them).
 
         Returns
         -------
@@ -280,6 +320,8 @@ class Problem:
         K = x.shape[0]
         if self.jacobians is not None:
             A, B = (np.asarray(m, dtype=float) for m in self.jacobians(x, u))
+            if not checked:
+                return A, B
             for label, m, shape in (("A", A, (K, self.n_x, self.n_x)),
                                     ("B", B, (K, self.n_x, self.n_u))):
                 if m.shape != shape:
@@ -292,6 +334,10 @@ class Problem:
         eye = np.eye(n) * (1j * _COMPLEX_STEP)
         z = np.concatenate([x, u], axis=1)
         zc = (z[None, :, :] + eye[:, None, :]).reshape(n * K, n)
+        if not checked:
+            dx = self.f(zc[:, : self.n_x], zc[:, self.n_x:], checked=False)
+            d = (dx.imag / _COMPLEX_STEP).reshape(n, K, self.n_x).transpose(1, 2, 0)
+            return d[:, :, : self.n_x], d[:, :, self.n_x:]
         try:
             dx = self.f(zc[:, : self.n_x], zc[:, self.n_x:])
         except TypeError as exc:

@@ -34,9 +34,9 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
-from .backends import SOLVED, ConicProgram, make_backend
+from .backends import SOLVED, BackendSolution, ConicProgram, make_backend
 from .discretize import Discretization
-from .errors import ConstraintError
+from .errors import ConstraintError, SolverUnavailableError
 from .problem import Problem
 
 __all__ = ["Subproblem", "SubproblemSolution"]
@@ -407,7 +407,13 @@ class Subproblem:
         program = self.program(x, u, model, trust_weight, virtual=virtual)
         if virtual not in self._backends:
             self._backends[virtual] = make_backend(self.backend.name)
-        outcome = self._backends[virtual].solve(program, accuracy=accuracy)
+        try:
+            outcome = self._backends[virtual].solve(program, accuracy=accuracy)
+        except SolverUnavailableError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - a solver fault is a failed subproblem, handled by the loop
+            del self._backends[virtual]  # its state is unknown: start afresh next time
+            outcome = BackendSolution(f"error: {type(exc).__name__}: {exc}", None, 0.0)
         if outcome.status not in SOLVED:
             nan = math.nan
             return SubproblemSolution(x=np.full_like(x, nan), u=np.full_like(u, nan),
