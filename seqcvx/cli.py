@@ -1,0 +1,338 @@
+"""The ``seqcvx`` command line (also ``python -m seqcvx``).
+
+``seqcvx car`` solves the electric car (:func:`seqcvx.models.electric_car`) and
+prints the iteration log, then a summary: energy, iterations, times, the
+re-simulation check and the constraint margins.  Defaults are read from the
+signatures of :func:`~seqcvx.models.electric_car` and :func:`~seqcvx.solve` and
+from :class:`~seqcvx.models.car.CarParameters`, so the command line never holds
+its own copy of them.
+
+Exit status: 0 for a verified optimum; 1 when the solve ends otherwise, with
+``seqcvx: STATUS: message`` as the last line on standard error; 2 for bad
+options or a problem the library rejects, with an argparse-style message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import inspect
+import json
+import logging
+import math
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import asdict, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .backends import available_solvers
+from .errors import ConstraintError, DynamicsError, ProblemDefinitionError, SolverUnavailableError
+from .iteration_log import LOGGER, log_summary, verbose_output
+from .models.car import PARAMETER_UNITS, SEED_PANELS, CarParameters, electric_car
+from .result import Result
+from .result_json import result_to_dict
+from .scvx import solve
+
+__all__ = ["main", "build_parser", "car_summary", "car_details", "VERIFY_TOL"]
+
+#: Errors by which the library rejects its input; the command line reports them as usage errors.
+_INPUT_ERRORS = (ProblemDefinitionError, ConstraintError, SolverUnavailableError, DynamicsError)
+
+
+def _default(function: Callable[..., Any], name: str) -> Any:
+    """The default value of parameter ``name`` of ``function``."""
+    return inspect.signature(function).parameters[name].default
+
+
+#: The re-simulation tolerance of :func:`~seqcvx.solve`, which the summary's verdict uses.
+VERIFY_TOL: float = _default(solve, "verify_tol")
+
+
+def _number(text: str, kind: type[int] | type[float]) -> int | float:
+    """``kind(text)``, or the argparse error saying what was expected."""
+    try:
+        return kind(text)
+    except ValueError:
+        expected = "an integer" if kind is int else "a number"
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+
+
+def _positive_int(text: str) -> int:
+    value = _number(text, int)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    value = _number(text, float)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite positive number, got {text!r}")
+    return value
+
+
+def _car_parameter(name: str) -> Callable[[str], float]:
+    """Parser of car parameter ``name``, checked by :class:`~seqcvx.models.car.CarParameters` itself."""
+
+    def parse(text: str) -> float:
+        value = _number(text, float)
+        try:
+            CarParameters(**{name: value})
+        except ProblemDefinitionError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+        return value
+
+    return parse
+
+
+def _output_file(text: str) -> Path:
+    path = Path(text)
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"directory '{path.parent}' does not exist")
+    return path
+
+
+def _figure_file(text: str) -> Path:
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    path = _output_file(text)
+    formats = FigureCanvasBase.get_supported_filetypes()
+    suffix = path.suffix[1:].lower()
+    if suffix and suffix not in formats:
+        raise argparse.ArgumentTypeError(f"unknown figure format '{suffix}'; use one of {', '.join(sorted(formats))}")
+    return path
+
+
+def _add_car_command(commands: argparse._SubParsersAction) -> None:
+    car = commands.add_parser(
+        "car", help="solve the electric car: least battery energy to cover a distance in a given time",
+        description=(
+            "Drive the electric car from rest over DISTANCE metres in DURATION seconds on the least "
+            "battery energy e(T), with |i| <= CURRENT_LIMIT at the nodes and |p| <= 1, by successive "
+            "convexification; then re-simulate the controls with solve_ivp to verify the solution."),
+        epilog=(
+            "Output: the iteration log (one line per iteration), then the summary. --quiet prints the "
+            "summary only; --verbose adds the car parameters, the re-simulation error of every state, "
+            "the bound violations between nodes and the time outside the convex solver.  Exit status: "
+            "0 for a verified optimum; 1 otherwise, with 'seqcvx: STATUS: message' on standard error; "
+            "2 for bad options or a car the library rejects (its message says why)."))
+    car.add_argument("--nodes", type=_positive_int, default=_default(electric_car, "N"), metavar="N",
+                     help="number of ZOH intervals (default: %(default)d)")
+    for option, unit, meaning in (("distance", "m", "distance to cover"),
+                                  ("duration", "s", "time to cover it, T"),
+                                  ("current_limit", "A", "bound on the motor current |i|")):
+        car.add_argument(f"--{option.replace('_', '-')}", type=_positive_float, default=_default(electric_car, option),
+                         metavar=option.upper(), help=f"{meaning} [{unit}] (default: %(default)g)")
+
+    solving = car.add_argument_group("solver")
+    solving.add_argument("--solver", choices=available_solvers(), default=_default(solve, "solver"),
+                         help="convex solver for the subproblems (default: %(default)s)")
+    solving.add_argument("--max-iterations", type=_positive_int, default=_default(solve, "max_iterations"),
+                         metavar="K", help="largest number of subproblems (default: %(default)d)")
+
+    physics = car.add_argument_group("car parameters", "physical parameters (seqcvx.models.car.CarParameters)")
+    for item in fields(CarParameters):
+        unit, meaning = PARAMETER_UNITS[item.name]
+        physics.add_argument(f"--{item.name.replace('_', '-')}", dest=item.name, type=_car_parameter(item.name),
+                             default=item.default, metavar="VALUE",
+                             help=f"{meaning} [{unit}] (default: %(default)g)")
+
+    output = car.add_argument_group("output")
+    output.add_argument("--plot", type=_figure_file, metavar="FILE",
+                        help="save the solution figure (states and control, nodes and re-simulation); "
+                             "the format follows the extension (default PNG)")
+    output.add_argument("--plot-convergence", type=_figure_file, metavar="FILE",
+                        help="save the convergence figure (merit, defects, step, trust weight per iteration)")
+    output.add_argument("--json", type=_output_file, metavar="FILE",
+                        help="save the full result as JSON (schema: seqcvx.result_json.result_to_dict), "
+                             "with the options of this run under 'inputs'")
+    amount = output.add_mutually_exclusive_group()
+    amount.add_argument("-q", "--quiet", action="store_true", help="print the summary only, without the iteration log")
+    amount.add_argument("-v", "--verbose", action="store_true",
+                        help="add the car parameters and per-state re-simulation details to the summary")
+    car.set_defaults(run=_run_car, parser=car)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``seqcvx`` argument parser, with one sub-command per model.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    parser = argparse.ArgumentParser(
+        prog="seqcvx",
+        description="Nonlinear optimal control by successive convexification, verified by re-simulation.",
+        epilog="Run 'seqcvx COMMAND --help' for the options of a command.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    commands = parser.add_subparsers(title="commands", metavar="COMMAND", required=True)
+    _add_car_command(commands)
+    return parser
+
+
+def _without_closing_block(record: logging.LogRecord) -> bool:
+    """Logging filter: the log's closing block is left out, the summary says the same with units."""
+    return record.funcName != log_summary.__name__
+
+
+@contextlib.contextmanager
+def _iteration_log(enabled: bool) -> Iterator[None]:
+    """Print the iteration log to standard output inside the block, if ``enabled``, without its closing block."""
+    LOGGER.addFilter(_without_closing_block)
+    try:
+        with verbose_output(enabled):
+            yield
+    finally:
+        LOGGER.removeFilter(_without_closing_block)
+
+
+def _line(label: str, text: str) -> str:
+    return f"  {label:<26}{text}"
+
+
+def _current_margin(largest: float, limit: float) -> str:
+    if largest <= limit:
+        return f"= {largest:.6f} A (limit {limit:g} A, margin {limit - largest:.3g} A)"
+    return f"= {largest:.6f} A (limit {limit:g} A, exceeded by {largest - limit:.3g} A)"
+
+
+def car_summary(result: Result, *, distance: float, verify_tol: float = VERIFY_TOL) -> list[str]:
+    """The summary of an electric-car solve, one string per line.
+
+    Parameters
+    ----------
+    result : Result
+        A solve of :func:`~seqcvx.models.electric_car`.
+    distance : float
+        The distance the car had to cover [m].
+    verify_tol : float
+        The largest scaled re-simulation error that counts as agreement.
+
+    Returns
+    -------
+    list of str
+        Status; energy, iterations and times; the re-simulation check (largest scaled
+        node error, terminal errors of x and e, verdict); the constraint margins
+        (largest |i| at the nodes and between them, x(T) - distance).
+    """
+    problem, simulation = result.problem, result.simulation
+    names = problem.state_names
+    current, position, energy = names.index("i"), names.index("x"), names.index("e")
+    limit = float(problem.x_bounds[1][current])
+    agrees = simulation.max_node_error <= verify_tol
+    miss = result.x[-1, position] - distance
+    return [
+        f"Electric car: {distance:g} m in {problem.horizon:g} s, |i| <= {limit:g} A, N = {problem.N}, "
+        f"solver {result.solver}",
+        _line("status", f": {result.status.name}: {result.message}"),
+        _line("energy e(T)", f"= {result.cost:.10g} kJ"),
+        _line("iterations", f"= {result.iterations}"),
+        _line("wall time", f"= {result.solve_time:.3f} s ({result.solver_time:.3f} s inside the convex solver)"),
+        "Re-simulation check (solve_ivp of the controls from rest):",
+        _line("largest scaled node error", f"= {simulation.max_node_error:.3g}"),
+        _line("x(T) minus nodes", f"= {simulation.terminal_error[position]:+.3e} m"),
+        _line("e(T) minus nodes", f"= {simulation.terminal_error[energy]:+.3e} kJ"),
+        _line("verdict", f": {'agrees' if agrees else 'disagrees'} with the nodes "
+                         f"(tolerance {verify_tol:g} on the scaled error)"),
+        "Constraint margins:",
+        _line("max |i| at the nodes", _current_margin(float(np.max(np.abs(result.x[:, current]))), limit)),
+        _line("max |i| between nodes", _current_margin(float(np.max(np.abs(simulation.x_fine[:, current]))), limit)),
+        _line("x(T) - distance", f"= {miss:+.3e} m at the nodes, "
+                                 f"{miss + simulation.terminal_error[position]:+.3e} m re-simulated"),
+    ]
+
+
+def car_details(result: Result, parameters: CarParameters) -> list[str]:
+    """The lines ``--verbose`` adds to :func:`car_summary`.
+
+    Parameters
+    ----------
+    result : Result
+        A solve of :func:`~seqcvx.models.electric_car`.
+    parameters : CarParameters
+        The car's physical parameters.
+
+    Returns
+    -------
+    list of str
+        The parameters with their units, the re-simulated minus node state at T and
+        the largest bound violation between nodes for every state, and the time
+        spent outside the convex solver.
+    """
+    problem, simulation = result.problem, result.simulation
+    states = list(zip(problem.state_names, problem.state_units, strict=True))
+    return [
+        "Car parameters: " + ", ".join(f"{name} = {value:g} {PARAMETER_UNITS[name][0]}".removesuffix(" -")
+                                       for name, value in asdict(parameters).items()),
+        "Every state at T, re-simulated minus nodes: " + ", ".join(
+            f"{name} {error:+.3e} {unit}" for (name, unit), error in zip(states, simulation.terminal_error,
+                                                                         strict=True)),
+        "Largest bound violation between nodes: " + ", ".join(
+            f"{name} {violation:.3g} {unit}" for (name, unit), violation in zip(states, simulation.bound_violation,
+                                                                                strict=True)),
+        f"Time outside the convex solver (linearisation, re-simulation, set-up): "
+        f"{result.solve_time - result.solver_time:.3f} s",
+    ]
+
+
+def _run_car(args: argparse.Namespace) -> int:
+    """Solve the car of the parsed options, print the log and the summary, write the files; the exit status."""
+    parameters = CarParameters(**{item.name: getattr(args, item.name) for item in fields(CarParameters)})
+    try:
+        problem = electric_car(args.nodes, distance=args.distance, duration=args.duration,
+                               current_limit=args.current_limit, **asdict(parameters))
+        with _iteration_log(not args.quiet):
+            result = solve(problem, solver=args.solver, max_iterations=args.max_iterations, verify_tol=VERIFY_TOL)
+    except _INPUT_ERRORS as exc:
+        notes = getattr(exc, "__notes__", ())
+        args.parser.error(f"{exc} ({'; '.join(notes)})" if notes else str(exc))
+    if not args.quiet:
+        print()
+    print("\n".join(car_summary(result, distance=args.distance)))
+    if args.verbose:
+        print("\n".join(car_details(result, parameters)))
+
+    try:
+        if args.plot is not None:
+            result.plot(panels=SEED_PANELS).savefig(args.plot, dpi=120)
+        if args.plot_convergence is not None:
+            from .plots import plot_convergence
+
+            plot_convergence(result).savefig(args.plot_convergence, dpi=120)
+        if args.json is not None:
+            data = result_to_dict(result)
+            data["inputs"] = {"command": "car", "nodes": args.nodes, "distance": args.distance,
+                              "duration": args.duration, "current_limit": args.current_limit,
+                              "parameters": asdict(parameters), "solver": args.solver,
+                              "max_iterations": args.max_iterations}
+            args.json.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+    except OSError as exc:
+        print(f"seqcvx: cannot write the output: {exc}", file=sys.stderr)
+        return 1
+
+    if not result.success:
+        print(f"seqcvx: {result.status.name}: {result.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments after the program name; defaults to ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The exit status: 0 for a verified optimum, 1 for a solve that ended otherwise.
+        Bad options raise ``SystemExit(2)`` after printing an argparse-style message.
+    """
+    args = build_parser().parse_args(argv)
+    return args.run(args)

@@ -1,0 +1,178 @@
+"""The ``seqcvx`` command line: summary, files, log, exit statuses and option errors."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import seqcvx
+from seqcvx.cli import main
+from seqcvx.models.car import PARAMETER_UNITS, CarParameters
+
+N = 40
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+ITERATION_LINE = re.compile(r"^\s*\d+\s+(?:-|\S+e[+-]\d+)\s")
+ENERGY = re.compile(r"energy e\(T\)\s+= (\S+) kJ")
+
+
+@pytest.fixture(scope="module")
+def reference() -> seqcvx.Result:
+    result = seqcvx.solve(seqcvx.electric_car(N))
+    assert result.success, result.message
+    return result
+
+
+def _energy(out: str) -> float:
+    (match,) = ENERGY.findall(out)
+    return float(match)
+
+
+def _iteration_lines(out: str) -> list[str]:
+    return [line for line in out.splitlines() if ITERATION_LINE.match(line)]
+
+
+def test_summary_reports_the_library_optimum(capsys, reference):
+    assert main(["car", "--nodes", str(N)]) == 0
+    captured = capsys.readouterr()
+    assert _energy(captured.out) == pytest.approx(reference.cost, rel=1e-9)
+    assert f"iterations                = {reference.iterations}\n" in captured.out
+    assert "CONVERGED" in captured.out and "agrees with the nodes" in captured.out
+    assert f"N = {N}, solver clarabel" in captured.out
+    i_max = float(np.max(np.abs(reference.simulation.x_fine[:, 0])))
+    assert f"max |i| between nodes     = {i_max:.6f} A (limit 150 A" in captured.out
+    assert captured.err == ""
+
+
+def test_json_holds_the_result_and_the_log_has_one_line_per_iteration(capsys, tmp_path, reference):
+    path = tmp_path / "car.json"
+    assert main(["car", "--nodes", str(N), "--json", str(path)]) == 0
+    out = capsys.readouterr().out
+    data = json.loads(path.read_text())
+    assert np.asarray(data["t"]).shape == (N + 1,)
+    assert np.asarray(data["x"]).shape == (N + 1, 4)
+    assert np.asarray(data["u"]).shape == (N, 1)
+    assert np.asarray(data["simulation"]["node_error"]).shape == (N + 1, 4)
+    assert len(data["simulation"]["terminal_error"]) == len(data["simulation"]["bound_violation"]) == 4
+    assert data["cost"] == pytest.approx(_energy(out), rel=1e-9)
+    assert data["cost"] == pytest.approx(reference.cost, rel=1e-9)
+    np.testing.assert_allclose(data["u"], reference.u, rtol=0, atol=1e-12)
+    assert data["status"] == "CONVERGED" and data["success"] is True
+    assert data["message"] == seqcvx.Status.CONVERGED.message
+    assert data["iterations"] == len(data["history"]) == reference.iterations
+    assert set(data["history"][0]) == {field.name for field in dataclasses.fields(seqcvx.Iterate)}
+    assert [h["iteration"] for h in data["history"]] == list(range(1, reference.iterations + 1))
+    assert data["history"][0]["rho"] is None  # the first step's NaN, as strict JSON
+    assert 0 < data["solver_time"] < data["solve_time"]
+    assert data["problem"] == {"name": "electric car", "N": N, "horizon": 10.0,
+                               "state_names": ["i", "omega", "x", "e"], "state_units": ["A", "rad/s", "m", "kJ"],
+                               "control_names": ["p"], "control_units": ["-"]}
+    assert set(data["versions"]) == {"seqcvx", "numpy", "scipy", "cvxpy", "clarabel", "osqp", "python"}
+    assert data["versions"]["numpy"] == np.__version__
+    assert data["inputs"]["nodes"] == N and data["inputs"]["parameters"]["M"] == 250.0
+
+    assert len(_iteration_lines(out)) == len(data["history"])
+    assert "status: CONVERGED" not in out  # the log's closing block gives way to the summary
+
+
+def test_plots_are_png_files(capsys, tmp_path):
+    solution, convergence = tmp_path / "car.png", tmp_path / "convergence.png"
+    assert main(["car", "--nodes", "20", "--quiet", "--plot", str(solution),
+                 "--plot-convergence", str(convergence)]) == 0
+    for path in (solution, convergence):
+        data = path.read_bytes()
+        assert data[:8] == PNG_MAGIC and len(data) > 10_000
+
+
+def test_quiet_prints_the_summary_only(capsys):
+    assert main(["car", "--nodes", str(N), "--quiet"]) == 0
+    quiet = capsys.readouterr().out.splitlines()
+    assert main(["car", "--nodes", str(N)]) == 0
+    loud = capsys.readouterr().out.splitlines()
+    iterations = len(_iteration_lines("\n".join(loud)))
+    assert _iteration_lines("\n".join(quiet)) == [] and iterations > 5
+    assert len(loud) == len(quiet) + 2 + iterations + 1  # header, column titles, iterations, blank line
+    assert quiet[0].startswith("Electric car: 100 m in 10 s")
+
+
+def test_car_parameter_options_reach_the_model(capsys):
+    assert main(["car", "--nodes", "30", "--verbose", "--M", "300", "--R-b", "0.06", "--distance", "90"]) == 0
+    out = capsys.readouterr().out
+    expected = seqcvx.solve(seqcvx.electric_car(30, distance=90.0, M=300.0, R_b=0.06))
+    assert expected.success
+    assert _energy(out) == pytest.approx(expected.cost, rel=1e-9)
+    assert "M = 300 kg" in out and "R_b = 0.06 Ohm" in out and "K_r = 10," in out
+    assert "Every state at T, re-simulated minus nodes: i " in out
+
+
+def test_an_infeasible_car_exits_non_zero_with_a_one_line_reason(capsys):
+    assert main(["car", "--duration", "3", "--nodes", "10", "--max-iterations", "30", "--quiet"]) == 1
+    captured = capsys.readouterr()
+    assert captured.err.startswith("seqcvx: INFEASIBLE: the problem appears infeasible")
+    assert captured.err.count("\n") == 1
+    assert "disagrees with the nodes" in captured.out
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["car", "--M", "-1"], "argument --M: car parameter 'M' (mass) must be > 0 kg, got -1.0"),
+    (["car", "--K-f", "-0.1"], "argument --K-f: car parameter 'K_f' (rolling friction coefficient) must be >= 0"),
+    (["car", "--nodes", "0"], "argument --nodes: must be an integer >= 1, got 0"),
+    (["car", "--nodes", "2.5"], "argument --nodes: expected an integer, got '2.5'"),
+    (["car", "--duration", "inf"], "argument --duration: must be a finite positive number"),
+    (["car", "--solver", "nope"], "argument --solver: invalid choice: 'nope'"),
+    (["car", "--bogus"], "unrecognized arguments: --bogus"),
+    (["car", "--quiet", "--verbose"], "argument -v/--verbose: not allowed with argument -q/--quiet"),
+    (["car", "--plot", "/no/such/dir/car.png"], "argument --plot: directory '/no/such/dir' does not exist"),
+    (["car", "--plot", "car.xyz"], "argument --plot: unknown figure format 'xyz'"),
+    ([], "the following arguments are required: COMMAND"),
+])
+def test_bad_options_exit_2_naming_the_option(capsys, argv, expected):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert expected in err and "Traceback" not in err
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+def test_a_car_the_library_rejects_is_a_usage_error(capsys):
+    """A tiny inductance makes the dynamics blow up: the library's DynamicsError, as an option error."""
+    with pytest.raises(SystemExit) as exit_info:
+        main(["car", "--nodes", "10", "--L-m", "1e-9"])
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "seqcvx car: error: 'dynamics' returned -inf" in err and "simulating the initial guess" in err
+
+
+def test_help_lists_every_car_parameter_with_its_unit_and_default(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(["car", "--help"])
+    assert exit_info.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())  # undo argparse's line wrapping
+    for item in dataclasses.fields(CarParameters):
+        unit, meaning = PARAMETER_UNITS[item.name]
+        option = "--" + item.name.replace("_", "-")
+        assert f"{option} VALUE {meaning} [{unit}] (default: {item.default:g})" in out
+    assert "--nodes N number of ZOH intervals (default: 100)" in out
+    assert "--max-iterations K largest number of subproblems (default: 100)" in out
+
+
+def test_python_m_seqcvx_help():
+    run = subprocess.run([sys.executable, "-m", "seqcvx", "--help"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.startswith("usage: seqcvx") and "car" in run.stdout
+
+
+def test_the_installed_console_script_solves_the_car(reference):
+    script = shutil.which("seqcvx", path=str(Path(sys.executable).parent))
+    assert script is not None, "run `pip install -e .` to install the seqcvx console script"
+    run = subprocess.run([script, "car", "--nodes", str(N), "--quiet"], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert _energy(run.stdout) == pytest.approx(reference.cost, rel=1e-9)
