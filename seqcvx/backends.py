@@ -81,7 +81,7 @@ class BackendSolution:
     z : ndarray, shape (n,) or None
         Primal solution; None unless the status is ``"optimal"`` or ``"optimal_inaccurate"``.
     solver_time : float
-        Time inside the solver [s].
+        Time in the back-end's setup or data update and solve [s].
     """
 
     status: str

@@ -40,10 +40,45 @@ PARAMETER_UNITS: dict[str, tuple[str, str]] = {
 
 @dataclass(frozen=True)
 class CarParameters:
-    """Physical parameters of the car (units in :data:`PARAMETER_UNITS`).
+    """Physical parameters of the car; the defaults are the seed document's.
 
-    Resistances, inductance, radius, ratio, mass, gravity, voltage and motor
-    constant must be positive; the friction and aerodynamic terms non-negative.
+    Voltage, motor constant, inductance, radius, ratio, mass and gravity must be
+    positive; the resistances, friction and aerodynamic terms non-negative.  The
+    units and meanings are also in :data:`PARAMETER_UNITS`.
+
+    Attributes
+    ----------
+    R_b : float
+        Battery internal resistance [Ohm], >= 0.
+    V_b : float
+        Battery voltage [V], > 0.
+    R_m : float
+        Motor resistance [Ohm], >= 0.
+    K_m : float
+        Motor torque constant [N m/A], > 0.
+    L_m : float
+        Motor inductance [H], > 0.
+    r : float
+        Wheel radius [m], > 0.
+    K_r : float
+        Gear reduction ratio [-], > 0.
+    M : float
+        Mass [kg], > 0.
+    g : float
+        Gravity [m/s^2], > 0.
+    K_f : float
+        Rolling friction coefficient [-], >= 0.
+    rho : float
+        Air density [kg/m^3], >= 0.
+    S : float
+        Frontal area [m^2], >= 0.
+    C_x : float
+        Drag coefficient [-], >= 0.
+
+    Raises
+    ------
+    ProblemDefinitionError
+        If a parameter is not a finite number or is out of its range.
     """
 
     R_b: float = 0.05
@@ -112,11 +147,19 @@ class _CarDynamics:
 def seed_pulse(N: int = 100, *, duration: float = 10.0) -> np.ndarray:
     """The seed's initial voltage pulse on N ZOH intervals: ``p = 100/150`` on 1-1.9 s, else 0.
 
-    Interval k carries the pulse when its start time lies in [1, 1.9).
+    Interval k carries the pulse when its start time ``k * duration / N`` lies in [1, 1.9) s.
+
+    Parameters
+    ----------
+    N : int
+        Number of ZOH intervals.
+    duration : float
+        Horizon T [s]; the intervals are ``duration / N`` long.
 
     Returns
     -------
     ndarray, shape (N, 1)
+        The control ``p`` [-] on each interval.
     """
     start = np.arange(N) * (duration / N)
     on = (start >= 1.0 - 1e-9) & (start < 1.9 - 1e-9)
