@@ -198,9 +198,11 @@ def plot_convergence(result: Result) -> Figure:
     final merit ``|merit - final merit|`` (the final merit is that of the last
     accepted iterate, so its own point is a gap), the largest virtual control
     together with the largest nonlinear defect, the step, and the proximal
-    trust weight.  Rejected iterations are marked with red crosses; iterations
-    whose subproblem failed (NaN entries) are gaps in the curves and marked by
-    dotted vertical lines.
+    trust weight.  Zeros cannot be drawn on a log scale: they are gaps too, and
+    a curve's legend entry says at how many iterations it is 0 (the virtual
+    control is 0 whenever the subproblem meets the linearised dynamics exactly).
+    Rejected iterations are marked with red crosses; iterations whose subproblem
+    failed (NaN entries) are gaps in the curves and marked by dotted vertical lines.
 
     Parameters
     ----------
@@ -234,6 +236,9 @@ def plot_convergence(result: Result) -> Figure:
     for ax, (ylabel, lines) in zip(axes, series, strict=True):
         for k, (label, values) in enumerate(lines):
             shown = _positive(values)
+            zeros = int(np.count_nonzero(values == 0))
+            if zeros:
+                label = f"{label} (0 at {zeros} of {len(values)}, not drawn)"
             ax.plot(it, shown, marker="o" if k == 0 else "s", markersize=3,
                     linestyle="-" if k == 0 else ":", label=label)
             if k == 0 and rejected.any():

@@ -14,11 +14,12 @@ matplotlib.use("Agg")
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 import seqcvx  # noqa: E402
 from seqcvx.models import SEED_PANELS  # noqa: E402
-from seqcvx.plots import plot_convergence, plot_panels, plot_result  # noqa: E402
+from seqcvx.plots import plot_convergence, plot_panels  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "electric_car.py"
 
@@ -51,6 +52,14 @@ def _bound_levels(ax) -> set[float]:
     return levels
 
 
+def _render(fig: Figure) -> None:
+    """Draw ``fig`` with Agg and check that something other than the background was painted."""
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    pixels = np.asarray(canvas.buffer_rgba())
+    assert np.any(pixels[..., :3] != pixels[0, 0, :3])
+
+
 def test_seed_panels_constant():
     assert SEED_PANELS == (("p",), ("i", "omega"), ("x",), ("e",))
 
@@ -59,6 +68,7 @@ def test_plot_panels_draws_named_lines_and_bounds(car):
     problem, result = car
     fig = plot_panels(problem, result.simulation, panels=SEED_PANELS, title="car", x_nodes=result.x)
     assert isinstance(fig, Figure)
+    _render(fig)
     axes = fig.get_axes()
     assert len(axes) == len(SEED_PANELS)
     p_ax, iw_ax, x_ax, e_ax = axes
@@ -113,17 +123,43 @@ def test_plot_panels_rejects_empty_and_bad_nodes(car):
         plot_panels(problem, result.simulation, panels=SEED_PANELS, x_nodes=result.x[:-1])
 
 
-def test_plot_result_default_panels(car):
+def test_result_plot_draws_every_control_and_state(car):
+    """One panel per control, then per state; curves, nodes and finite bounds in each; units in the labels."""
     problem, result = car
-    fig = plot_result(result, problem)
+    fig = result.plot()
+    _render(fig)
     axes = fig.get_axes()
-    assert len(axes) == problem.n_u + problem.n_x
-    assert "p [-]" in _labels(axes[0])
-    for ax, name, unit in zip(axes[1:], problem.state_names, problem.state_units, strict=True):
-        assert f"{name} [{unit}]" in _labels(ax)
-        assert f"{name} [{unit}] (nodes)" in _labels(ax)
-    fig = plot_result(result, problem, panels=SEED_PANELS, title="t")
-    assert len(fig.get_axes()) == len(SEED_PANELS)
+    assert [ax.get_ylabel() for ax in axes] == ["p [-]", "i [A]", "omega [rad/s]", "x [m]", "e [kJ]"]
+    # p: the step and its two bounds; i: curve, nodes and +-150 A; omega, x, e: curve and nodes.
+    assert [len(ax.get_lines()) for ax in axes] == [3, 4, 2, 2, 2]
+    assert [_bound_levels(ax) for ax in axes] == [{-1.0, 1.0}, {-150.0, 150.0}, set(), set(), set()]
+
+    step = axes[0].get_lines()[0]
+    assert step.get_drawstyle() == "steps-post"
+    np.testing.assert_allclose(step.get_xdata(), result.t)
+    np.testing.assert_allclose(step.get_ydata()[:-1], result.u[:, 0])
+    simulation = result.simulation
+    assert len(simulation.t_fine) > 5 * len(result.t)  # the curve runs between the nodes
+    for j, ax in enumerate(axes[1:]):
+        curve, nodes = ax.get_lines()[:2]
+        np.testing.assert_allclose(curve.get_xdata(), simulation.t_fine)
+        np.testing.assert_allclose(curve.get_ydata(), simulation.x_fine[:, j])
+        assert nodes.get_linestyle() == "None" and nodes.get_marker() == "o"
+        np.testing.assert_allclose(nodes.get_xdata(), result.t)
+        np.testing.assert_allclose(nodes.get_ydata(), result.x[:, j])
+
+    assert all(ax.get_xlabel() == "" for ax in axes[:-1]) and axes[-1].get_xlabel() == "Time [s]"
+    assert axes[-1].get_xlim() == (0.0, problem.horizon)
+    assert fig.get_suptitle() == f"electric car: cost {result.cost:.6g} (converged)"
+
+
+def test_result_plot_passes_panels_and_title(car):
+    _, result = car
+    fig = result.plot(panels=SEED_PANELS, title="car")
+    assert [ax.get_ylabel() for ax in fig.get_axes()] == ["p [-]", "i [A], omega [rad/s]", "x [m]", "e [kJ]"]
+    assert fig.get_suptitle() == "car"
+    with pytest.raises(TypeError):
+        result.plot(colour="red")
 
 
 def test_plot_convergence_one_point_per_iteration(car):
@@ -144,6 +180,36 @@ def test_plot_convergence_one_point_per_iteration(car):
                                [h.trust_weight for h in result.history])
 
 
+def test_plot_convergence_panels_show_the_history(car):
+    """Merit gap, virtual control with the defect, step and trust weight, each axis labelled."""
+    _, result = car
+    fig = plot_convergence(result)
+    _render(fig)
+    axes = fig.get_axes()
+    assert [ax.get_ylabel() for ax in axes] == [
+        "|merit - final merit|", "virtual control,\ndefect (scaled)", "step (scaled)", "trust weight"]
+
+    def history(name):
+        return np.array([getattr(h, name) for h in result.history], dtype=float)
+
+    final = [h.merit for h in result.history if h.accepted][-1]
+    panels = [
+        {"merit gap": np.abs(history("merit") - final)},
+        {"virtual control": history("virtual_control"), "nonlinear defect": history("defect")},
+        {"step": history("step")},
+        {"trust weight": history("trust_weight")},
+    ]
+    for ax, expected in zip(axes, panels, strict=True):
+        curves = [line for line in ax.get_lines() if line.get_label() != "rejected"]
+        assert len(curves) == len(expected)
+        for line, (name, values) in zip(curves, expected.items(), strict=True):
+            zeros = int(np.sum(values == 0))  # off the log scale: gaps, counted in the legend
+            assert line.get_label() == (f"{name} (0 at {zeros} of {result.iterations}, not drawn)"
+                                        if zeros else name)
+            assert line.get_label() in _legend_texts(ax)
+            np.testing.assert_allclose(line.get_ydata(), np.where(values > 0, values, np.nan))
+
+
 def test_plot_convergence_handles_failed_subproblems(car):
     _, result = car
     history = list(result.history)
@@ -156,7 +222,7 @@ def test_plot_convergence_handles_failed_subproblems(car):
         assert "subproblem failed" in _legend_texts(ax)
     merit = fig.get_axes()[0].get_lines()[0].get_ydata()
     assert np.isnan(merit[1])
-    fig.canvas.draw()  # renders without error
+    _render(fig)
 
 
 def test_example_main(tmp_path):
