@@ -350,9 +350,13 @@ class Problem:
                 "complex-step differentiation failed: 'dynamics' dropped the imaginary part "
                 "(avoid float() and np.abs); give 'jacobians' instead."
             )
-        if not np.all(np.isfinite(dx)):
-            raise DynamicsError("'dynamics' returned a non-finite value during complex-step "
-                                "differentiation.")
+        bad = ~np.isfinite(dx)
+        if bad.any():
+            row, j = np.argwhere(bad)[0]
+            k = row % K
+            raise DynamicsError(
+                f"'dynamics' returned {np.real(dx[row, j])} for state {j} ({self.state_names[j]}) during "
+                f"complex-step differentiation at row {k} of the batch (x={x[k]}, u={u[k]}).")
         d = (dx.imag / _COMPLEX_STEP).reshape(n, K, self.n_x).transpose(1, 2, 0)
         return d[:, :, : self.n_x], d[:, :, self.n_x:]
 

@@ -31,8 +31,8 @@ class Status(enum.Enum):
         "increase 'substeps' or check the dynamics"
     )
     INFEASIBLE = (
-        "the problem appears infeasible: the virtual control (dynamics defect) "
-        "stopped decreasing before the iteration limit"
+        "the problem appears infeasible: ten accepted steps in a row needed virtual control "
+        "(a dynamics defect) and it stopped decreasing"
     )
     MAX_ITERATIONS = "iteration limit reached before the step became small"
     SUBPROBLEM_FAILED = "the convex solver kept failing on the subproblem, even with a tighter trust region"
@@ -122,6 +122,9 @@ class Result:
         Wall time spent inside the convex solver, summed over iterations [s].
     problem : Problem
         The problem that was solved (names, units and bounds for :meth:`plot`).
+    defect : ndarray, shape (N, n_x)
+        Nonlinear dynamics defect of ``(x, u)``: the transcription's flow over interval ``k``
+        minus ``x[k + 1]``, i.e. the virtual control the iterate still needs.
     """
 
     t: np.ndarray
@@ -137,6 +140,7 @@ class Result:
     solve_time: float
     solver_time: float
     problem: Problem = field(repr=False)
+    defect: np.ndarray = field(repr=False)
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:

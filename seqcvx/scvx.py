@@ -268,6 +268,7 @@ def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Setti
         # The linearised dynamics imposed exactly: a program half the size, and well conditioned
         # for OSQP.  Only if it cannot be solved does the virtual control come in.
         candidate = subproblem.solve(x, u, model, weight, virtual=False)
+        exact_dynamics = candidate.solved
         if not candidate.solved:
             spent = candidate.solver_time
             candidate = subproblem.solve(x, u, model, weight, virtual=True)
@@ -307,8 +308,11 @@ def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Setti
         converged = (reference_feasible and accepted and worst_defect <= settings.feasibility_tol
                      and (candidate.step <= settings.step_tol
                           or abs(candidate.cost - cost) <= settings.cost_tol * max(1.0, abs(cost))))
-        # A null step (no predicted gain) from a feasible reference: the reference is stationary for the model.
-        stationary = (reference_feasible and math.isnan(rho) and not accepted
+        # A null step (no predicted gain) of the exact-dynamics program from a feasible reference: its
+        # proximal term, which the predicted gain bounds from above, is zero, so the reference is a
+        # fixed point of the subproblem, i.e. stationary.  (With virtual control the penalty alone
+        # can make the gain negative, which proves nothing.)
+        stationary = (reference_feasible and exact_dynamics and math.isnan(rho) and not accepted
                       and _scaled_max(problem, model.defect) <= settings.feasibility_tol)
         if accepted:
             x, u, model, merit, cost = candidate.x, candidate.u, new_model, new_merit, candidate.cost
@@ -320,12 +324,13 @@ def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Setti
         if stop:
             status = Status.STOPPED_BY_CALLBACK
             break
+        if accepted and _defect_stalled(history, settings.feasibility_tol):
+            status = Status.INFEASIBLE
+            break
 
     unsolved = [h.subproblem_status for h in history[-10:] if h.subproblem_status != "optimal"]
     if status is Status.MAX_ITERATIONS and len(unsolved) >= 5:
         status = Status.SUBPROBLEM_FAILED  # the convex solver, not the problem, is what failed
-    elif status is Status.MAX_ITERATIONS and _defect_stalled(history, settings.feasibility_tol):
-        status = Status.INFEASIBLE
     with _annotate("seqcvx: raised while re-simulating the final iterate"):
         simulation = simulate(problem, u, x_nodes=x)
     message = status.message
@@ -335,19 +340,30 @@ def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Setti
     elif status is Status.SUBPROBLEM_FAILED:
         message = (f"{status.message}: solver {solver!r} returned {sorted(set(unsolved))} on "
                    f"{len(unsolved)} of the last {min(10, len(history))} subproblems")
-    elif status in (Status.INFEASIBLE, Status.MAX_ITERATIONS, Status.TIME_LIMIT):
-        defect = np.abs(model.defect / problem.x_scale)
-        k, j = np.unravel_index(np.argmax(defect), defect.shape)
-        message = (f"{status.message}; largest scaled defect {defect[k, j]:.3g} in state "
-                   f"{problem.state_names[j]} on interval {k} (t = {problem.t[k]:.4g} s)")
+    if status is not Status.CONVERGED:
+        message += "; " + _defect_summary(problem, model.defect, settings.feasibility_tol)
     result = Result(
         t=problem.t, x=x, u=u, cost=cost, status=status, message=message,
         iterations=len(history), history=history, simulation=simulation, solver=solver,
         solve_time=time.perf_counter() - start,
-        solver_time=float(sum(h.solver_time for h in history)), problem=problem,
+        solver_time=float(sum(h.solver_time for h in history)), problem=problem, defect=model.defect,
     )
     log_summary(result)
     return result
+
+
+def _defect_summary(problem: Problem, defect: np.ndarray, tolerance: float) -> str:
+    """Describe the virtual control the returned iterate still needs: its size and where it sits."""
+    scaled = np.abs(defect / problem.x_scale)
+    k, j = np.unravel_index(np.argmax(scaled), scaled.shape)
+    t = problem.t
+    where = np.flatnonzero(scaled.max(axis=1) > tolerance)
+    if where.size == 0:
+        return f"no virtual control needed (scaled defects <= {tolerance:.3g})"
+    return (f"residual virtual control (nonlinear defect) largest {scaled[k, j]:.3g} (scaled) in state "
+            f"{problem.state_names[j]} on interval {k} (t = {t[k]:.4g} to {t[k + 1]:.4g} s), "
+            f"sum {scaled.sum():.3g}, above {tolerance:.3g} on {where.size} of {problem.N} intervals "
+            f"between t = {t[where[0]]:.4g} and {t[where[-1] + 1]:.4g} s")
 
 
 def _report(record: Iterate, x: np.ndarray, u: np.ndarray,

@@ -28,6 +28,7 @@ linear in N; cvxpy's DPP compilation of the same problem grows quadratically
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cvxpy as cp
@@ -93,6 +94,25 @@ class _Layout:
     B_pos: np.ndarray
     prox_cols: np.ndarray
     nu: tuple[np.ndarray, np.ndarray] | None
+
+
+def _call_user(function: Callable, label: str, X: cp.Expression, U: cp.Expression) -> object:
+    """Call the user's ``objective`` or ``constraints`` on the cvxpy variables.
+
+    cvxpy's shape and index errors become a :class:`ConstraintError` naming ``label`` and the
+    shapes of ``X`` and ``U``; any other exception (a bug in the user's code) propagates
+    unchanged, with a note saying where it was raised.
+    """
+    try:
+        return function(X, U)
+    except (ValueError, IndexError) as exc:
+        raise ConstraintError(
+            f"'{label}' failed on X of shape {X.shape} (N + 1, n_x) and U of shape {U.shape} (N, n_u): "
+            f"{exc}") from exc
+    except Exception as exc:
+        exc.add_note(f"seqcvx: raised by '{label}' while building the convex subproblem, called as "
+                     f"{label}(X, U) with cvxpy expressions X {X.shape} and U {U.shape}")
+        raise
 
 
 def _check_objective(objective: object) -> cp.Expression:
@@ -168,9 +188,9 @@ class Subproblem:
         self.Uh = cp.Variable((N, m), name="U_scaled")
         X = self.Xh @ np.diag(self._sx)
         U = self.Uh @ np.diag(self._su)
-        self.objective = _check_objective(problem.objective(X, U))
+        self.objective = _check_objective(_call_user(problem.objective, "objective", X, U))
         self.constraints = _check_constraints(
-            None if problem.constraints is None else problem.constraints(X, U))
+            None if problem.constraints is None else _call_user(problem.constraints, "constraints", X, U))
         self._user = self._user_program()
         # Column indices of the node variables (cvxpy stores matrices column-major).
         self._xcol = self._x_offset + np.arange(n)[None, :] * (N + 1) + np.arange(N + 1)[:, None]  # (N+1, n)

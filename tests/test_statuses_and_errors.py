@@ -24,13 +24,21 @@ def test_a_linear_problem_is_solved_exactly():
     assert result.simulation.x[-1, 0] == pytest.approx(1.0, abs=1e-9)
 
 
+@pytest.mark.parametrize("solver", ["clarabel", "osqp"])
 @pytest.mark.parametrize("overrides", [dict(duration=3.0), dict(current_limit=1.0)])
-def test_out_of_reach_targets_are_reported_infeasible(overrides):
-    result = seqcvx.solve(seqcvx.electric_car(100, **overrides), max_iterations=30)
+def test_out_of_reach_targets_are_reported_infeasible(overrides, solver):
+    result = seqcvx.solve(seqcvx.electric_car(100, **overrides), solver=solver, max_iterations=40)
     assert not result.success
     assert result.status is seqcvx.Status.INFEASIBLE
-    assert "appears infeasible" in result.message and "interval" in result.message
-    assert result.history[-1].defect > 1e-2
+    # The residual virtual control is large (a scaled defect of order 0.5) and the message says
+    # how large and where it sits in time, matching the result's own defect array.
+    scaled = np.abs(result.defect / result.problem.x_scale)
+    k, j = np.unravel_index(np.argmax(scaled), scaled.shape)
+    assert scaled[k, j] > 0.3
+    assert f"largest {scaled[k, j]:.3g} (scaled) in state {result.problem.state_names[j]} on interval {k} " \
+        in result.message
+    assert "appears infeasible" in result.message and "between t = " in result.message
+    assert result.history[-1].virtual_control > 0.3
 
 
 def test_the_iteration_limit_is_not_a_success():
@@ -38,7 +46,116 @@ def test_the_iteration_limit_is_not_a_success():
     assert result.status is seqcvx.Status.MAX_ITERATIONS
     assert not result.success
     assert result.iterations == 3
-    assert "largest scaled defect" in result.message
+    assert "residual virtual control" in result.message
+    # The returned iterate is the last accepted one, re-simulated.
+    last_accepted = max(h.iteration for h in result.history if h.accepted)
+    assert result.cost == pytest.approx(result.history[last_accepted - 1].model_cost, rel=1e-12)
+    assert result.simulation.node_error.shape == result.x.shape
+
+
+def test_the_time_limit_ends_the_solve_and_is_reported():
+    result = seqcvx.solve(seqcvx.electric_car(100), time_limit=0.02)
+    assert result.status is seqcvx.Status.TIME_LIMIT
+    assert not result.success
+    assert 0 <= result.iterations < 20  # the full solve takes 20 iterations
+    assert result.message.startswith("wall-clock time limit reached")
+
+
+def test_the_callback_sees_every_iterate_and_can_stop_the_solve():
+    seen = []
+
+    def callback(iterate, x, u):
+        seen.append((iterate.iteration, x.shape, u.shape, iterate.accepted))
+        if iterate.iteration == 4:
+            raise StopIteration
+
+    result = seqcvx.solve(seqcvx.electric_car(50), callback=callback)
+    assert result.status is seqcvx.Status.STOPPED_BY_CALLBACK
+    assert not result.success
+    assert [s[0] for s in seen] == [1, 2, 3, 4] and result.iterations == 4
+    assert all(s[1] == (51, 4) and s[2] == (50, 1) for s in seen)
+    assert [s[3] for s in seen] == [h.accepted for h in result.history]
+
+
+def test_the_callback_is_called_on_every_iteration_of_a_full_solve():
+    records = []
+    result = seqcvx.solve(seqcvx.electric_car(50), callback=lambda it, x, u: records.append(it))
+    assert result.success
+    assert records == result.history
+
+
+def test_an_exception_in_the_users_dynamics_names_iteration_and_interval():
+    car = seqcvx.electric_car(40)
+
+    def dynamics(x, u):
+        if np.any(x[:, 2] > 60.0):  # the car passes 60 m only once the iteration is under way
+            raise ZeroDivisionError("a bug in the user's model")
+        return car.dynamics(x, u)
+
+    problem = seqcvx.Problem(dynamics, car.x0, n_u=1, horizon=10.0, N=40, objective=car.objective,
+                             constraints=car.constraints, jacobians=car.jacobians,
+                             x_bounds=car.x_bounds, u_bounds=car.u_bounds)
+    with pytest.raises(ZeroDivisionError, match="a bug in the user's model") as info:
+        seqcvx.solve(problem)
+    notes = "\n".join(info.value.__notes__)
+    assert "raised on interval" in notes and "(node " in notes and "t = " in notes
+    assert "iteration" in notes
+    # The user's own frame is in the traceback.
+    assert any(entry.name == "dynamics" for entry in info.traceback)
+
+
+def test_an_exception_in_the_users_constraints_surfaces_unchanged():
+    def constraints(X, U):
+        raise KeyError("missing table entry")
+
+    problem = seqcvx.Problem(lambda x, u: u.copy(), [0.0], n_u=1, horizon=1.0, N=5,
+                             objective=lambda X, U: cp.sum_squares(U), constraints=constraints)
+    with pytest.raises(KeyError, match="missing table entry") as info:
+        seqcvx.solve(problem)
+    assert "raised by 'constraints' while building the convex subproblem" in "\n".join(info.value.__notes__)
+
+
+class _Crashing:
+    """A back-end that raises on chosen calls (counted over every back-end created) and
+    otherwise delegates to the real one."""
+
+    calls = 0
+
+    def __init__(self, inner, crash_on):
+        self.inner, self.crash_on, self.name = inner, crash_on, inner.name
+
+    def solve(self, program, *, accuracy):
+        _Crashing.calls += 1
+        if _Crashing.calls in self.crash_on:
+            raise RuntimeError("solver crashed")
+        return self.inner.solve(program, accuracy=accuracy)
+
+
+def _crash_on(monkeypatch, calls):
+    from seqcvx import subproblem
+    from seqcvx.backends import make_backend
+
+    monkeypatch.setattr(_Crashing, "calls", 0)
+    monkeypatch.setattr(subproblem, "make_backend", lambda name: _Crashing(make_backend(name), calls))
+
+
+def test_a_solver_exception_is_a_failed_subproblem_and_the_loop_recovers(monkeypatch):
+    # Call 2 (iteration 2's exact-dynamics program) and 3 (its virtual-control fallback) crash,
+    # then call 7 (a fallback to the virtual control absorbs it).
+    _crash_on(monkeypatch, {2, 3, 7})
+    result = seqcvx.solve(seqcvx.electric_car(50))
+    assert result.success, result.message
+    assert result.cost == pytest.approx(23.1171166, rel=1e-6)  # the optimum, as without the crashes
+    failed = [h for h in result.history if h.subproblem_status.startswith("error: RuntimeError")]
+    assert [h.iteration for h in failed] == [2] and not failed[0].accepted
+
+
+def test_a_solver_that_always_crashes_ends_in_subproblem_failed(monkeypatch):
+    _crash_on(monkeypatch, set(range(1, 1000)))
+    result = seqcvx.solve(seqcvx.electric_car(20), max_iterations=20)
+    assert result.status is seqcvx.Status.SUBPROBLEM_FAILED
+    assert not result.success
+    assert "RuntimeError: solver crashed" in result.message
 
 
 def test_a_too_coarse_flow_is_caught_by_the_resimulation():
@@ -60,47 +177,6 @@ def test_results_are_deterministic():
     second = seqcvx.solve(seqcvx.electric_car(50))
     np.testing.assert_array_equal(first.u, second.u)
     np.testing.assert_array_equal(first.x, second.x)
-
-
-@pytest.mark.parametrize(
-    ("call", "error", "match"),
-    [
-        (lambda: _integrator(N=0), seqcvx.ProblemDefinitionError, "'N' must be an integer >= 1"),
-        (lambda: _integrator(horizon=-1.0), seqcvx.ProblemDefinitionError, "'horizon' must be finite and positive"),
-        (lambda: _integrator(horizon=np.inf), seqcvx.ProblemDefinitionError, "'horizon'"),
-        (lambda: seqcvx.Problem(lambda x, u: u, [[0.0]], n_u=1, horizon=1.0, N=3,
-                                objective=lambda X, U: X[-1, 0]),
-         seqcvx.ProblemDefinitionError, "'x0' must only have one dimension"),
-        (lambda: _integrator(u_bounds=([1.0], [0.0])), seqcvx.ProblemDefinitionError, "lower > upper"),
-        (lambda: _integrator(x_scale=[0.0]), seqcvx.ProblemDefinitionError, "'x_scale' must be finite and positive"),
-        (lambda: _integrator(substeps=3), seqcvx.ProblemDefinitionError, "'substeps' must be an even integer"),
-        (lambda: seqcvx.Problem(lambda x, u: np.hstack([u, u]), [0.0], n_u=1, horizon=1.0, N=3,
-                                objective=lambda X, U: X[-1, 0]),
-         seqcvx.DynamicsError, r"'dynamics' returned shape \(2, 2\)"),
-        (lambda: seqcvx.Problem(lambda x, u: np.full_like(x, np.nan), [0.0], n_u=1, horizon=1.0, N=3,
-                                objective=lambda X, U: X[-1, 0]),
-         seqcvx.DynamicsError, "returned nan for state 0"),
-        (lambda: seqcvx.solve(_integrator(), solver="gurobi-xyz"), seqcvx.SolverUnavailableError,
-         "'solver' must be one of"),
-        (lambda: seqcvx.solve(_integrator(objective=lambda X, U: -cp.sum_squares(U))),
-         seqcvx.ConstraintError, "'objective' is not convex"),
-        (lambda: seqcvx.solve(_integrator(constraints=lambda X, U: [cp.square(X[-1, 0]) == 1.0])),
-         seqcvx.ConstraintError, "'constraints' item 0 is not convex"),
-        (lambda: seqcvx.solve(_integrator(), initial_guess=np.zeros((9, 1))),
-         seqcvx.ProblemDefinitionError, r"'initial_guess' must have shape \(10, 1\)"),
-        (lambda: seqcvx.solve(_integrator(), max_iterations=0), seqcvx.ProblemDefinitionError,
-         "'max_iterations'"),
-        (lambda: seqcvx.solve(_integrator(), derivatives="exact"), seqcvx.ProblemDefinitionError,
-         "'derivatives' must be one of"),
-        (lambda: seqcvx.electric_car(10, M=-250.0), seqcvx.ProblemDefinitionError, "'M' \\(mass\\) must be > 0"),
-        (lambda: seqcvx.electric_car(10, L_m=0.0), seqcvx.ProblemDefinitionError, "'L_m'"),
-        (lambda: seqcvx.electric_car(10, current_limit=0.0), seqcvx.ProblemDefinitionError, "'current_limit'"),
-        (lambda: seqcvx.electric_car(10, mass=250.0), seqcvx.ProblemDefinitionError, "unknown car parameter"),
-    ],
-)
-def test_bad_input_gets_a_clear_error(call, error, match):
-    with pytest.raises(error, match=match):
-        call()
 
 
 def test_both_back_ends_are_installed():

@@ -1,0 +1,147 @@
+"""The catalogue of bad input: each entry raises a specific exception, before any solve, whose
+message names the argument and what was expected."""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+import pytest
+
+import seqcvx
+
+
+def _integrator(**overrides):
+    """x' = u from 0 to 1 in 1 s: the least-effort control is constant 1."""
+    options = dict(n_u=1, horizon=1.0, N=10, objective=lambda X, U: cp.sum_squares(U),
+                   constraints=lambda X, U: [X[-1, 0] == 1.0])
+    options.update(overrides)
+    dynamics = options.pop("dynamics", lambda x, u: u.copy())
+    x0 = options.pop("x0", [0.0])
+    return seqcvx.Problem(dynamics, x0, **options)
+
+
+def _nan_beyond_half(x, u):
+    """x' = u, but NaN once x exceeds 0.5 (reached only during the iteration)."""
+    return np.where(x > 0.5, np.nan, u)
+
+
+_SQUARED = cp.Parameter(value=2.0)
+
+CATALOGUE = {
+    # -- the problem's size and time ------------------------------------------------------
+    "N zero": (lambda: _integrator(N=0), seqcvx.ProblemDefinitionError, "'N' must be an integer >= 1"),
+    "N not an integer": (lambda: _integrator(N=10.5), seqcvx.ProblemDefinitionError, "'N' must be an integer"),
+    "horizon negative": (lambda: _integrator(horizon=-1.0), seqcvx.ProblemDefinitionError,
+                         "'horizon' must be finite and positive"),
+    "horizon infinite": (lambda: _integrator(horizon=np.inf), seqcvx.ProblemDefinitionError,
+                         "'horizon' must be finite and positive"),
+    "horizon not a number": (lambda: _integrator(horizon="ten"), seqcvx.ProblemDefinitionError,
+                             "'horizon' must be a number"),
+    "substeps odd": (lambda: _integrator(substeps=3), seqcvx.ProblemDefinitionError,
+                     "'substeps' must be an even integer"),
+    # -- shapes ----------------------------------------------------------------------------
+    "x0 two-dimensional": (lambda: _integrator(x0=[[0.0]]), seqcvx.ProblemDefinitionError,
+                           "'x0' must only have one dimension"),
+    "x0 NaN": (lambda: _integrator(x0=[np.nan]), seqcvx.ProblemDefinitionError, "'x0' must be finite"),
+    "guess of the wrong length": (lambda: seqcvx.solve(_integrator(), initial_guess=np.zeros((9, 1))),
+                                  seqcvx.ProblemDefinitionError, r"'initial_guess' must have shape \(10, 1\)"),
+    "guess with NaN": (lambda: seqcvx.solve(_integrator(), initial_guess=np.full((10, 1), np.nan)),
+                       seqcvx.ProblemDefinitionError, "'initial_guess' must be finite"),
+    "guess states of the wrong shape": (
+        lambda: seqcvx.solve(_integrator(), initial_guess=(np.zeros((10, 1)), np.zeros((10, 1)))),
+        seqcvx.ProblemDefinitionError, r"'initial_guess\[0\]' must have shape \(11, 1\)"),
+    "guess states not starting at x0": (
+        lambda: seqcvx.solve(_integrator(), initial_guess=(np.ones((11, 1)), np.zeros((10, 1)))),
+        seqcvx.ProblemDefinitionError, r"'initial_guess\[0\]\[0\]' must equal x0"),
+    "dynamics of the wrong shape": (lambda: _integrator(dynamics=lambda x, u: np.hstack([u, u])),
+                                    seqcvx.DynamicsError, r"'dynamics' returned shape \(2, 2\)"),
+    "jacobian A of the wrong shape": (
+        lambda: _integrator(jacobians=lambda x, u: (np.zeros((len(x), 2, 2)), np.ones((len(x), 1, 1)))),
+        seqcvx.DynamicsError, r"'jacobians' returned A of shape \(2, 2, 2\); expected \(2, 1, 1\)"),
+    "jacobian B not finite": (
+        lambda: _integrator(jacobians=lambda x, u: (np.zeros((len(x), 1, 1)), np.full((len(x), 1, 1), np.inf))),
+        seqcvx.DynamicsError, "'jacobians' returned a non-finite entry in B"),
+    # -- values coming out of the dynamics --------------------------------------------------
+    "dynamics NaN at x0": (lambda: _integrator(dynamics=lambda x, u: np.full_like(x, np.nan)),
+                           seqcvx.DynamicsError, r"'dynamics' returned nan for state 0 \(x0\)"),
+    "dynamics NaN later in the solve": (
+        lambda: seqcvx.solve(_integrator(dynamics=_nan_beyond_half)),
+        seqcvx.DynamicsError, r"returned nan for state 0 \(x0\)(.|\n)*raised on interval \d+ \(node \d+, t = "),
+    "dynamics dropping the imaginary part": (
+        lambda: _integrator(dynamics=lambda x, u: np.real(u).astype(float)),
+        seqcvx.DynamicsError, "dropped the imaginary part"),
+    # -- bounds and scales ---------------------------------------------------------------------
+    "control bounds crossed": (lambda: _integrator(u_bounds=([1.0], [0.0])), seqcvx.ProblemDefinitionError,
+                               "lower > upper"),
+    "state bounds crossed": (lambda: _integrator(x_bounds=([2.0], [-2.0])), seqcvx.ProblemDefinitionError,
+                             "lower > upper"),
+    "state bounds of the wrong length": (
+        lambda: _integrator(x_bounds=([0.0, 0.0], [1.0, 1.0])),
+        seqcvx.ProblemDefinitionError, r"'x_bounds\[0\]' must have shape \(1,\), got \(2,\)"),
+    "scale zero": (lambda: _integrator(x_scale=[0.0]), seqcvx.ProblemDefinitionError,
+                   "'x_scale' must be finite and positive"),
+    # -- solver and options ---------------------------------------------------------------------
+    "unknown solver": (lambda: seqcvx.solve(_integrator(), solver="gurobi-xyz"), seqcvx.SolverUnavailableError,
+                       "'solver' must be one of .*clarabel.*osqp"),
+    "solver not a string": (lambda: seqcvx.solve(_integrator(), solver=3), seqcvx.SolverUnavailableError,
+                            "'solver' must be a string"),
+    "OSQP on a cone program": (
+        lambda: seqcvx.solve(_integrator(objective=lambda X, U: cp.norm(U, 2)), solver="osqp"),
+        seqcvx.SolverUnavailableError, "solver 'osqp' handles only linear constraints"),
+    "unknown option": (lambda: seqcvx.solve(_integrator(), max_iter=5), TypeError,
+                       "unexpected keyword argument 'max_iter'"),
+    "unknown problem option": (lambda: _integrator(substep=4), TypeError, "unexpected keyword argument 'substep'"),
+    "iteration limit zero": (lambda: seqcvx.solve(_integrator(), max_iterations=0), seqcvx.ProblemDefinitionError,
+                             "'max_iterations' must be an integer >= 1"),
+    "tolerance negative": (lambda: seqcvx.solve(_integrator(), step_tol=-1e-6), seqcvx.ProblemDefinitionError,
+                           "'step_tol' must be a finite positive number"),
+    "trust bounds excluding the weight": (
+        lambda: seqcvx.solve(_integrator(), trust_weight=10.0, trust_bounds=(100.0, 1000.0)),
+        seqcvx.ProblemDefinitionError, "'trust_bounds' must satisfy"),
+    "time limit zero": (lambda: seqcvx.solve(_integrator(), time_limit=0.0), seqcvx.ProblemDefinitionError,
+                        "'time_limit' must be a positive number"),
+    "callback not callable": (lambda: seqcvx.solve(_integrator(), callback="print"), seqcvx.ProblemDefinitionError,
+                              "'callback' must be callable"),
+    "unknown derivatives": (lambda: seqcvx.solve(_integrator(), derivatives="exact"), seqcvx.ProblemDefinitionError,
+                            "'derivatives' must be one of"),
+    # -- the user's objective and constraints ---------------------------------------------------
+    "objective not convex": (lambda: seqcvx.solve(_integrator(objective=lambda X, U: -cp.sum_squares(U))),
+                             seqcvx.ConstraintError, "'objective' is not convex"),
+    "objective not DPP": (
+        lambda: seqcvx.solve(_integrator(objective=lambda X, U: cp.square(_SQUARED) * cp.sum_squares(U))),
+        seqcvx.ConstraintError, "'objective' is not DPP"),
+    "objective not a scalar": (lambda: seqcvx.solve(_integrator(objective=lambda X, U: cp.square(U))),
+                               seqcvx.ConstraintError, r"'objective' must return a scalar cvxpy expression"),
+    "constraint not convex": (
+        lambda: seqcvx.solve(_integrator(constraints=lambda X, U: [X[-1, 0] == 1.0, cp.square(X[-1, 0]) == 1.0])),
+        seqcvx.ConstraintError, "'constraints' item 1 is not convex"),
+    "constraint not a constraint": (lambda: seqcvx.solve(_integrator(constraints=lambda X, U: [X[-1, 0]])),
+                                    seqcvx.ConstraintError, "'constraints' item 0 is index, not a cvxpy constraint"),
+    "constraint on variables of the wrong shape": (
+        lambda: seqcvx.solve(_integrator(constraints=lambda X, U: [X @ np.ones(3) == 0.0])),
+        seqcvx.ConstraintError, r"'constraints' failed on X of shape \(11, 1\)"),
+    "constraint indexing past the states": (
+        lambda: seqcvx.solve(_integrator(constraints=lambda X, U: [X[-1, 2] == 1.0])),
+        seqcvx.ConstraintError, r"'constraints' failed on X of shape \(11, 1\) \(N \+ 1, n_x\)"),
+    # -- the car's parameters -------------------------------------------------------------------
+    "negative mass": (lambda: seqcvx.electric_car(10, M=-250.0), seqcvx.ProblemDefinitionError,
+                      r"'M' \(mass\) must be > 0"),
+    "zero inductance": (lambda: seqcvx.electric_car(10, L_m=0.0), seqcvx.ProblemDefinitionError, "'L_m'"),
+    "current limit zero": (lambda: seqcvx.electric_car(10, current_limit=0.0), seqcvx.ProblemDefinitionError,
+                           "'current_limit'"),
+    "duration negative": (lambda: seqcvx.electric_car(10, duration=-10.0), seqcvx.ProblemDefinitionError,
+                          "'duration'"),
+    "unknown car parameter": (lambda: seqcvx.electric_car(10, mass=250.0), seqcvx.ProblemDefinitionError,
+                              "unknown car parameter"),
+}
+
+
+def test_the_catalogue_is_large():
+    assert len(CATALOGUE) >= 20
+
+
+@pytest.mark.parametrize("name", sorted(CATALOGUE))
+def test_bad_input_gets_a_clear_error(name):
+    call, error, match = CATALOGUE[name]
+    with pytest.raises(error, match=match):
+        call()
