@@ -31,7 +31,7 @@ import numpy as np
 from . import __version__
 from .backends import available_solvers
 from .errors import ConstraintError, DynamicsError, ProblemDefinitionError, SolverUnavailableError
-from .iteration_log import LOGGER, log_summary, verbose_output
+from .iteration_log import SUMMARY_LOGGER, verbose_output
 from .models.car import PARAMETER_UNITS, SEED_PANELS, CarParameters, electric_car
 from .result import Result
 from .result_json import result_to_dict
@@ -175,19 +175,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _without_closing_block(record: logging.LogRecord) -> bool:
-    """Logging filter: the log's closing block is left out, the summary says the same with units."""
-    return record.funcName != log_summary.__name__
+    """Handler filter: drop the log's closing block (logger "seqcvx.summary"); the summary says it with units."""
+    return record.name != SUMMARY_LOGGER.name
 
 
 @contextlib.contextmanager
 def _iteration_log(enabled: bool) -> Iterator[None]:
     """Print the iteration log to standard output inside the block, if ``enabled``, without its closing block."""
-    LOGGER.addFilter(_without_closing_block)
-    try:
-        with verbose_output(enabled):
-            yield
-    finally:
-        LOGGER.removeFilter(_without_closing_block)
+    with verbose_output(enabled) as handler:
+        if handler is not None:
+            handler.addFilter(_without_closing_block)
+        yield
 
 
 def _line(label: str, text: str) -> str:

@@ -1,9 +1,12 @@
 """The iteration log: one line per iteration as it happens, then a closing block.
 
-Everything goes through the ``logging`` logger ``"seqcvx"`` at level INFO, so an
-application can route or silence it.  By default nothing is printed (Python's
-root logger shows only warnings); ``solve(..., verbose=True)`` attaches a handler
-that prints to standard output for the duration of the call.
+Everything goes through ``logging`` at level INFO, so an application can route or
+silence it: the header and the iteration lines through the logger ``"seqcvx"``
+(:data:`LOGGER`), the closing block (status, cost, re-simulation verdict) through
+its child ``"seqcvx.summary"`` (:data:`SUMMARY_LOGGER`), which a handler can leave
+out by the record's logger name.  By default nothing is printed (Python's root
+logger shows only warnings); ``solve(..., verbose=True)`` attaches a handler to
+``"seqcvx"`` that prints both to standard output for the duration of the call.
 """
 
 from __future__ import annotations
@@ -19,18 +22,26 @@ if TYPE_CHECKING:
     from .problem import Problem
     from .result import Iterate, Result
 
-__all__ = ["LOGGER", "verbose_output", "log_header", "log_iterate", "log_summary"]
+__all__ = ["LOGGER", "SUMMARY_LOGGER", "verbose_output", "log_header", "log_iterate", "log_summary"]
 
-#: The logger of the iteration log.
+#: The logger of the iteration log: the header and one line per iteration (and, through its child
+#: :data:`SUMMARY_LOGGER`, the closing block).
 LOGGER = logging.getLogger("seqcvx")
+
+#: The child logger ``"seqcvx.summary"`` of :data:`LOGGER` that carries the log's closing block;
+#: its records propagate to the handlers of ``"seqcvx"``.
+SUMMARY_LOGGER = logging.getLogger(f"{LOGGER.name}.summary")
 
 _COLUMNS = (("iter", 5), ("merit", 16), ("cost", 16), ("virtual", 9), ("defect", 9), ("step", 9),
             ("weight", 9), ("rho", 8), ("acc", 4), ("ms", 8))
 
 
 @contextlib.contextmanager
-def verbose_output(enabled: bool, stream: object = None) -> Iterator[None]:
+def verbose_output(enabled: bool, stream: object = None) -> Iterator[logging.Handler | None]:
     """Print the log to ``stream`` (default standard output) inside the block, if ``enabled``.
+
+    The handler is attached to :data:`LOGGER`, so it prints the iteration lines and,
+    propagated from :data:`SUMMARY_LOGGER`, the closing block.
 
     Parameters
     ----------
@@ -38,9 +49,15 @@ def verbose_output(enabled: bool, stream: object = None) -> Iterator[None]:
         Whether to print; if False the block runs with logging as configured.
     stream : file-like, optional
         Where to print; defaults to ``sys.stdout`` at the time of entry.
+
+    Yields
+    ------
+    logging.Handler or None
+        The handler that prints (add filters to it to leave records out, e.g. by
+        ``record.name``), or None when not ``enabled``.
     """
     if not enabled:
-        yield
+        yield None
         return
     handler = logging.StreamHandler(sys.stdout if stream is None else stream)
     handler.setFormatter(logging.Formatter("%(message)s"))
@@ -49,7 +66,7 @@ def verbose_output(enabled: bool, stream: object = None) -> Iterator[None]:
     LOGGER.setLevel(logging.INFO)
     LOGGER.propagate = False  # the line is printed once, not again by a root handler
     try:
-        yield
+        yield handler
     finally:
         LOGGER.removeHandler(handler)
         LOGGER.setLevel(previous_level)
@@ -96,16 +113,18 @@ def log_iterate(record: Iterate) -> None:
 def log_summary(result: Result) -> None:
     """Log the closing block: status, cost, counts, times and the re-simulation verdict.
 
+    The lines go to :data:`SUMMARY_LOGGER` (``"seqcvx.summary"``), not to :data:`LOGGER` itself.
+
     Parameters
     ----------
     result : Result
     """
     simulation = result.simulation
     verdict = "agrees with the nodes" if result.success else "does not confirm a solution"
-    LOGGER.info("status: %s (%s)", result.status.name, result.message)
-    LOGGER.info("cost: %.10g after %d iterations, %.3f s (%.3f s in %s)", result.cost, result.iterations,
-                result.solve_time, result.solver_time, result.solver)
+    SUMMARY_LOGGER.info("status: %s (%s)", result.status.name, result.message)
+    SUMMARY_LOGGER.info("cost: %.10g after %d iterations, %.3f s (%.3f s in %s)", result.cost, result.iterations,
+                        result.solve_time, result.solver_time, result.solver)
     terminal = ", ".join(f"{name} {error:.2g}" for name, error in
                          zip(result.problem.state_names, simulation.terminal_error, strict=True))
-    LOGGER.info("re-simulation: largest scaled node error %.3g, terminal error (%s): %s",
-                simulation.max_node_error, terminal, verdict)
+    SUMMARY_LOGGER.info("re-simulation: largest scaled node error %.3g, terminal error (%s): %s",
+                        simulation.max_node_error, terminal, verdict)
