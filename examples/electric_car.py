@@ -4,8 +4,9 @@ Usage::
 
     python examples/electric_car.py [--nodes N] [--solver clarabel|osqp] [--out DIR]
 
-Prints the pulse's outcome, a summary of the solve and an independent
-re-simulation check of the optimal controls, and saves three figures in DIR.
+Prints the pulse's outcome, then the summary of the solve that ``seqcvx car``
+prints (status, energy, iterations, times, the solve's re-simulation check and
+the constraint margins), and saves three figures in DIR.
 Exits with status 0 only if the solve succeeded and a fresh re-simulation
 confirms the energy to 1e-6 kJ and the final position to 1e-6 m.
 """
@@ -20,9 +21,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import numpy as np  # noqa: E402
-
 import seqcvx  # noqa: E402
+from seqcvx.cli import car_summary  # noqa: E402
 from seqcvx.models import SEED_PANELS, electric_car, seed_pulse  # noqa: E402
 from seqcvx.plots import plot_convergence, plot_panels  # noqa: E402
 
@@ -68,31 +68,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  peak current  = {current.max():12.6f} A   (min {current.min():.6f} A; "
           f"limit ±{problem.x_bounds[1][CURRENT]:g} A)")
 
-    # 2. The minimum-energy solution.
+    # 2. The minimum-energy solution, and the command line's summary of it (`seqcvx car` prints the same).
     result = seqcvx.solve(problem, solver=args.solver)
-    print(f"\nSolve ({result.solver}):")
-    print(f"  status        : {result.status.name}: {result.message}")
-    print(f"  energy e(T)   = {result.x[-1, E]:.9f} kJ (at the nodes)")
-    print(f"  iterations    = {result.iterations}")
-    print(f"  wall time     = {result.solve_time:.3f} s "
-          f"({result.solver_time:.3f} s inside the convex solver)")
+    print()
+    print("\n".join(car_summary(result, distance=DISTANCE)))
 
     # 3. Independent check: a fresh re-simulation of the optimal controls.
     fresh = seqcvx.simulate(problem, result.u)
-    e_sim, x_sim = fresh.x[-1, E], fresh.x[-1, X]
-    e_diff, x_diff = e_sim - result.x[-1, E], x_sim - result.x[-1, X]
-    x_miss = x_sim - DISTANCE
-    i_max = float(np.max(np.abs(fresh.x_fine[:, CURRENT])))
-    p_max = float(np.max(np.abs(result.u)))
-    print("\nRe-simulation check (fresh solve_ivp of the optimal controls):")
-    print(f"  e(T)          = {e_sim:.9f} kJ   (minus nodes: {e_diff:+.3e} kJ)")
-    print(f"  x(T)          = {x_sim:.9f} m    (minus nodes: {x_diff:+.3e} m, "
-          f"minus target: {x_miss:+.3e} m)")
-    limit = problem.x_bounds[1][CURRENT]
-    note = (f"; exceeds it by {i_max - limit:.3g} A between nodes, the bound holds at the nodes only"
-            if i_max > limit else "")
-    print(f"  max |i|       = {i_max:.6f} A on the fine grid (limit {limit:g} A{note})")
-    print(f"  max |p|       = {p_max:.6f}")
+    e_diff = fresh.x[-1, E] - result.x[-1, E]
+    x_diff, x_miss = fresh.x[-1, X] - result.x[-1, X], fresh.x[-1, X] - DISTANCE
 
     # 4. Figures.
     paths = [
@@ -113,14 +97,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"FAILED: the solve did not succeed ({result.status.name}).")
         return 1
     if not abs(e_diff) <= ENERGY_TOL:
-        print(f"FAILED: re-simulated energy differs from the nodes by {e_diff:.3e} kJ "
+        print(f"FAILED: a fresh re-simulation's energy differs from the nodes by {e_diff:.3e} kJ "
               f"(> {ENERGY_TOL:g} kJ).")
         return 1
     if not (abs(x_diff) <= POSITION_TOL and abs(x_miss) <= POSITION_TOL):
-        print(f"FAILED: re-simulated x(T) differs from the nodes by {x_diff:.3e} m and from the "
+        print(f"FAILED: a fresh re-simulation's x(T) differs from the nodes by {x_diff:.3e} m and from the "
               f"target by {x_miss:.3e} m (> {POSITION_TOL:g} m).")
         return 1
-    print("OK: optimum confirmed by re-simulation.")
+    print(f"OK: optimum confirmed by a fresh re-simulation (e(T) {e_diff:+.3e} kJ and x(T) {x_diff:+.3e} m "
+          f"from the nodes, x(T) {x_miss:+.3e} m from the target).")
     return 0
 
 

@@ -6,6 +6,7 @@ import dataclasses
 import importlib
 import importlib.util
 import math
+import re
 from pathlib import Path
 
 import matplotlib
@@ -18,6 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 import seqcvx  # noqa: E402
+from seqcvx.cli import car_summary  # noqa: E402
 from seqcvx.models import SEED_PANELS  # noqa: E402
 from seqcvx.plots import plot_convergence, plot_panels  # noqa: E402
 
@@ -225,12 +227,47 @@ def test_plot_convergence_handles_failed_subproblems(car):
     _render(fig)
 
 
-def test_example_main(tmp_path):
+def _example():
     spec = importlib.util.spec_from_file_location("example_electric_car", EXAMPLE)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
-    assert module.main(["--nodes", "50", "--out", str(tmp_path)]) == 0
+    return module
+
+
+def test_example_main(tmp_path, capsys):
+    """The example prints the pulse, the command line's summary and the fresh check, and saves three PNGs."""
+    assert _example().main(["--nodes", "50", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
     for name in ("electric_car_pulse.png", "electric_car_optimum.png", "electric_car_convergence.png"):
         path = tmp_path / name
         assert path.is_file() and path.stat().st_size > 0
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"  {path}\n" in out
+
+    result = seqcvx.solve(seqcvx.electric_car(50))
+    summary = "\n".join(car_summary(result, distance=100.0))
+    # The summary block is the command line's, line for line (the wall times differ from run to run).
+    timeless = re.compile(r"wall time .*")
+    assert timeless.sub("", summary) in timeless.sub("", out)
+    assert out.startswith("Seed pulse (N = 50):\n") and "CONVERGED" in out
+    assert out.rstrip().splitlines()[-1].startswith("OK: optimum confirmed by a fresh re-simulation")
+
+
+def test_example_fails_when_the_fresh_re_simulation_disagrees(tmp_path, capsys, monkeypatch):
+    """Exit 1 when a fresh re-simulation does not confirm the energy, even after a successful solve."""
+    module = _example()
+    simulate = seqcvx.simulate
+
+    calls = []
+
+    def off_by_a_millijoule(problem, u, **options):
+        simulation = simulate(problem, u, **options)
+        calls.append(u)
+        if len(calls) == 2:  # the fresh check of the optimum (the first call simulates the seed pulse)
+            simulation.x[-1, 3] += 1e-3
+        return simulation
+
+    monkeypatch.setattr(module.seqcvx, "simulate", off_by_a_millijoule)
+    assert module.main(["--nodes", "20", "--out", str(tmp_path)]) == 1
+    assert len(calls) == 2
+    assert "FAILED: a fresh re-simulation's energy differs from the nodes by 1.000e-03 kJ" in capsys.readouterr().out
