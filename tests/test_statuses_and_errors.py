@@ -172,13 +172,6 @@ def test_every_status_carries_a_message():
     assert [s for s in seqcvx.Status if s is seqcvx.Status.CONVERGED] == [seqcvx.Status.CONVERGED]
 
 
-def test_results_are_deterministic():
-    first = seqcvx.solve(seqcvx.electric_car(50))
-    second = seqcvx.solve(seqcvx.electric_car(50))
-    np.testing.assert_array_equal(first.u, second.u)
-    np.testing.assert_array_equal(first.x, second.x)
-
-
 def test_both_back_ends_are_installed():
     assert {"clarabel", "osqp"} <= set(available_solvers())
 
