@@ -25,7 +25,31 @@ __all__ = ["solve", "Settings"]
 
 @dataclass(frozen=True)
 class Settings:
-    """Options of :func:`solve`, validated on construction; the defaults live in :func:`solve`."""
+    """Options of :func:`solve`, validated on construction; the defaults live in :func:`solve`.
+
+    Attributes
+    ----------
+    max_iterations : int
+        Largest number of subproblems solved.
+    step_tol : float
+        Largest scaled step of a converged iteration.
+    cost_tol : float
+        Relative change of the objective below which an accepted step converges.
+    feasibility_tol : float
+        Largest scaled nonlinear defect at convergence.
+    verify_tol : float
+        Largest scaled difference between the re-simulation and the nodes for success.
+    virtual_weight : float
+        Weight of the L1 penalty on the virtual control and the defects.
+    trust_weight : float
+        Initial proximal weight of the trust region.
+    trust_bounds : (float, float)
+        Limits of the adapted proximal weight.
+    derivatives : {"magnus", "variational"}
+        How the linear models are obtained.
+    time_limit : float
+        Wall-clock limit of the iteration [s] (``inf`` for none).
+    """
 
     max_iterations: int
     step_tol: float

@@ -183,3 +183,35 @@ def test_contradictory_constraints_end_in_a_failed_subproblem():
     assert result.status is seqcvx.Status.SUBPROBLEM_FAILED
     assert not result.success
     assert "infeasible" in result.message
+
+
+class _Refusing(_Crashing):
+    """A back-end that reports a chosen solver status on chosen calls."""
+
+    def __init__(self, inner, refuse_on, status):
+        super().__init__(inner, refuse_on)
+        self.status = status
+
+    def solve(self, program, *, accuracy):
+        from seqcvx.backends import BackendSolution
+
+        _Crashing.calls += 1
+        if _Crashing.calls in self.crash_on:
+            return BackendSolution(self.status, None, 0.0)
+        return self.inner.solve(program, accuracy=accuracy)
+
+
+@pytest.mark.parametrize("status", ["unbounded", "max_iterations", "numerical_error"])
+def test_a_subproblem_the_solver_cannot_solve_is_retried_with_a_tighter_trust_region(monkeypatch, status):
+    from seqcvx import subproblem
+    from seqcvx.backends import make_backend
+
+    monkeypatch.setattr(_Crashing, "calls", 0)
+    monkeypatch.setattr(subproblem, "make_backend", lambda name: _Refusing(make_backend(name), {3, 4}, status))
+    result = seqcvx.solve(seqcvx.electric_car(50))
+    assert result.success, result.message
+    assert result.cost == pytest.approx(23.1171166, rel=1e-6)
+    refused = [h for h in result.history if h.subproblem_status == status]
+    assert len(refused) == 1 and not refused[0].accepted
+    following = result.history[refused[0].iteration]  # the next iteration
+    assert following.trust_weight == pytest.approx(10.0 * refused[0].trust_weight)
