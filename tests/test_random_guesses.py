@@ -52,3 +52,13 @@ def test_results_are_bit_identical_on_repeat(solver):
     np.testing.assert_array_equal(first.x, second.x)
     np.testing.assert_array_equal(first.u, second.u)
     assert [h.merit for h in first.history] == [h.merit for h in second.history]
+
+
+def test_the_example_script_runs_and_reports(capsys):
+    assert random_guesses.main(["--nodes", "40", "--count", "4", "--required", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "clarabel: 4 of 4 guesses reached the optimum" in out
+    assert "osqp: 4 of 4 guesses reached the optimum" in out
+    assert out.count("histogram:") == 2
+    # Demanding more than can be reached is a failure.
+    assert random_guesses.main(["--nodes", "40", "--count", "2", "--required", "3", "--solvers", "clarabel"]) == 1
