@@ -174,9 +174,14 @@ class OSQPBackend:
         "problem non convex": "numerical_error",
         "interrupted": "interrupted",
     }
+    # A fixed rho-adaptation interval: OSQP's default (0) times its own setup to choose one, which
+    # makes the iteration depend on the machine's load (not deterministic) and, on long horizons,
+    # adapts rho far too rarely (measured at N = 1000: 3.5x the ADMM iterations of 100).
     SETTINGS = dict(verbose=False, rho=10.0, polishing=True,
-                    polish_refine_iter=10, max_iter=20_000, adaptive_rho=True, scaling=10,
-                    warm_starting=True, check_termination=25)
+                    polish_refine_iter=10, max_iter=20_000, adaptive_rho=True, adaptive_rho_interval=100,
+                    scaling=10, warm_starting=True, check_termination=25)
+    #: ADMM's tolerance is never set below this: polishing then recovers the exact solution.
+    LOOSEST = 1e-5
 
     def __init__(self) -> None:
         import osqp
@@ -198,7 +203,10 @@ class OSQPBackend:
     def solve(self, program: ConicProgram, *, accuracy: float) -> BackendSolution:
         """Solve ``program`` to absolute and relative tolerance ``accuracy``.
 
-        The time reported includes OSQP's setup or data update, as for Clarabel.
+        ADMM runs to ``max(accuracy, LOOSEST)`` and polishing (a solve of the KKT system on
+        the identified active set) makes the solution exact; if polishing fails, ADMM goes on,
+        warm-started, to ``accuracy``.  The time reported includes OSQP's setup or data
+        update, as for Clarabel.
         """
         if not program.is_qp:
             kinds = sorted({kind for kind, *_ in program.cones} - {"zero", "nonneg"})
@@ -207,16 +215,22 @@ class OSQPBackend:
                 "cones; use solver='clarabel'.")
         lower, upper = self._limits(program)
         start = time.perf_counter()
+        eps = max(accuracy, self.LOOSEST)
         if self._solver is None:
             self._solver = self._osqp.OSQP()
             self._solver.setup(_int32(program.P), program.q, _int32(program.A), lower, upper,
-                               eps_abs=accuracy, eps_rel=accuracy, **self.SETTINGS)
+                               eps_abs=eps, eps_rel=eps, **self.SETTINGS)
         else:
             self._solver.update(q=program.q, l=lower, u=upper, Px=program.P.data, Ax=program.A.data)
-            self._solver.update_settings(eps_abs=accuracy, eps_rel=accuracy)
+            self._solver.update_settings(eps_abs=eps, eps_rel=eps)
             if self._last is not None:
                 self._solver.warm_start(x=self._last[0], y=self._last[1])
         result = self._solver.solve(raise_error=False)
+        if eps > accuracy and result.info.status_polish != 1 and result.info.status == "solved":
+            # Polishing did not find the active set: continue ADMM to the accuracy asked for.
+            self._solver.update_settings(eps_abs=accuracy, eps_rel=accuracy)
+            self._solver.warm_start(x=result.x, y=result.y)
+            result = self._solver.solve(raise_error=False)
         status = self.STATUS_MAP.get(result.info.status, f"error: {result.info.status}")
         elapsed = time.perf_counter() - start
         if status not in SOLVED:

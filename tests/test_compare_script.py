@@ -126,5 +126,6 @@ def test_gekko_reference_is_judged_by_the_same_simulator():
     assert abs(result.simulation.x[-1, 2] - 100.0) < 1.0
     import seqcvx
 
+    # The same simulator: equal to rounding (Newton shooting starts from GEKKO's nodes there).
     fresh = seqcvx.simulate(seqcvx.electric_car(N), result.u)
-    np.testing.assert_array_equal(fresh.x, result.simulation.x)
+    np.testing.assert_allclose(fresh.x, result.simulation.x, rtol=1e-11, atol=1e-9)
