@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import contextlib
+import importlib
 import inspect
 import io
 import re
@@ -220,3 +221,18 @@ def test_logging_is_as_documented(capsys, caplog):
     names = [record.name for record in caplog.records]
     assert names == ["seqcvx"] * (2 + quiet.iterations) + ["seqcvx.summary"] * 3
     assert "`\"seqcvx\"`" in SECTIONS["Python API"] and "`\"seqcvx.summary\"`" in SECTIONS["Python API"]
+
+
+def test_every_dotted_name_the_readme_gives_exists():
+    """``seqcvx.models.CarParameters``, ``seqcvx.backends.available_solvers``, ...: each resolves (logger
+    names in quotes are not Python names)."""
+    names = set(re.findall(r"(?<![\w\"./])seqcvx((?:\.\w+)+)(?![\w\"])", README))
+    assert {".solve", ".Status", ".models.CarParameters"} <= names
+    for dotted in sorted(names):
+        obj, path = seqcvx, "seqcvx"
+        for part in dotted.lstrip(".").split("."):
+            path += f".{part}"
+            try:
+                obj = getattr(obj, part) if hasattr(obj, part) else importlib.import_module(path)
+            except ImportError:
+                pytest.fail(f"the README names {path}, which does not exist")
