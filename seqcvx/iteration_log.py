@@ -36,6 +36,16 @@ _COLUMNS = (("iter", 5), ("merit", 16), ("cost", 16), ("virtual", 9), ("defect",
             ("weight", 9), ("rho", 8), ("acc", 4), ("ms", 8))
 
 
+class _PipeAwareHandler(logging.StreamHandler):
+    """A stream handler that lets a closed pipe (``... | head``) stop the program instead of
+    printing a logging error for every later line."""
+
+    def handleError(self, record: logging.LogRecord) -> None:  # noqa: N802 - logging's name
+        if isinstance(sys.exc_info()[1], BrokenPipeError):
+            raise
+        super().handleError(record)
+
+
 @contextlib.contextmanager
 def verbose_output(enabled: bool, stream: object = None) -> Iterator[logging.Handler | None]:
     """Print the log to ``stream`` (default standard output) inside the block, if ``enabled``.
@@ -59,7 +69,7 @@ def verbose_output(enabled: bool, stream: object = None) -> Iterator[logging.Han
     if not enabled:
         yield None
         return
-    handler = logging.StreamHandler(sys.stdout if stream is None else stream)
+    handler = _PipeAwareHandler(sys.stdout if stream is None else stream)
     handler.setFormatter(logging.Formatter("%(message)s"))
     previous_level, previous_propagate = LOGGER.level, LOGGER.propagate
     LOGGER.addHandler(handler)

@@ -200,8 +200,10 @@ def solve(
     Parameters
     ----------
     problem : Problem
-    solver : {"clarabel", "osqp"}
-        Convex solver for the subproblems.
+    solver : str
+        Convex solver for the subproblems: ``"clarabel"`` (default) or ``"osqp"`` through their
+        native interfaces, or any other installed cvxpy solver that handles the subproblem
+        (see :func:`seqcvx.backends.available_solvers`).
     initial_guess : array_like or pair, optional
         Controls of shape (N, n_u) (states by forward simulation) or a pair
         ``(x, u)`` of shapes (N + 1, n_x) and (N, n_u).  Defaults to

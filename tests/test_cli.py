@@ -176,3 +176,15 @@ def test_the_installed_console_script_solves_the_car(reference):
     run = subprocess.run([script, "car", "--nodes", str(N), "--quiet"], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     assert _energy(run.stdout) == pytest.approx(reference.cost, rel=1e-9)
+
+
+def test_a_closed_pipe_stops_the_command_quietly():
+    """``python -m seqcvx car | head -1``: no traceback and no logging errors once the reader has gone."""
+    process = subprocess.Popen([sys.executable, "-m", "seqcvx", "car", "--nodes", "30"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    first = process.stdout.readline()
+    process.stdout.close()
+    _, err = process.communicate(timeout=120)
+    assert first.startswith(b"seqcvx: electric car")
+    assert b"Traceback" not in err and b"Logging error" not in err
+    assert process.returncode == 1
