@@ -113,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
 
     fresh = seqcvx.simulate(problem, result.u)
     miss = float(np.max(np.abs(fresh.x[-1, :2] - end)))
-    print("Re-simulation check (fresh solve_ivp of the optimal controls):")
+    print("Re-simulation check (fresh re-simulation of the optimal controls):")
     print(f"  end point miss = {miss:.3e} m   (tolerance {ARRIVAL_TOL:g} m)")
 
     args.out.mkdir(parents=True, exist_ok=True)

@@ -18,11 +18,12 @@ problem and N, convergence per back-end) into ``--out``.  References that are
 not installed are skipped with a note.  Exit status 0 when every run succeeded.
 
 Timings: a seqcvx row's wall time is the whole ``seqcvx.solve`` call (which
-includes its own ``solve_ivp`` verification); a reference row's wall time is
+includes its own re-simulation); a reference row's wall time is
 the whole call as a user would make it (initial guess, model/NLP construction,
 solver creation, solve), without the re-simulation, which is reported
 separately (``resim_time_s``).  With ``--repeat R`` the fastest of R runs is kept.
-OSQP at N = 1000 currently takes about ten minutes.
+The full command in the README takes about 7 minutes on 2 cores (GEKKO and OSQP at
+N = 1000, the van der Pol OSQP row, three repeats each).
 """
 
 from __future__ import annotations
@@ -269,7 +270,7 @@ def write_markdown(rows: list[dict[str, Any]], path: Path, notes: list[str]) -> 
              "|" + "|".join("---" for _ in keys) + "|"]
     for r in rows:
         lines.append("| " + " | ".join(_fmt(k, r[k]).replace("|", "\\|") for k in keys) + " |")
-    lines += ["", "Wall time of a seqcvx row: the whole `seqcvx.solve` call, including its `solve_ivp` "
+    lines += ["", "Wall time of a seqcvx row: the whole `seqcvx.solve` call, including its re-simulation "
               "verification; of a reference row: initial guess + model/NLP construction + solver creation "
               "+ solve (the re-simulation is not included; see `resim_time_s` in results.csv). "
               "`convex`: time inside the convex solver; `solve only`: the reference's solver call alone. "

@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
 
     fresh = seqcvx.simulate(problem, result.u)
     miss = fresh.x[-1] - np.array([d, 0.0])
-    print("Re-simulation check (fresh solve_ivp of the optimal controls):")
+    print("Re-simulation check (fresh re-simulation of the optimal controls):")
     print(f"  p(T) - D      = {miss[0]:+.3e} m,  v(T) = {miss[1]:+.3e} m/s")
 
     fig = plot_result(result, problem, title=f"Double integrator: energy {result.cost:.6f} "

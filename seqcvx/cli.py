@@ -114,7 +114,8 @@ def _add_car_command(commands: argparse._SubParsersAction) -> None:
         description=(
             "Drive the electric car from rest over DISTANCE metres in DURATION seconds on the least "
             "battery energy e(T), with |i| <= CURRENT_LIMIT at the nodes and |p| <= 1, by successive "
-            "convexification; then re-simulate the controls with solve_ivp to verify the solution."),
+            "convexification; then re-simulate the controls (DOP853, independent of the RK4 "
+            "transcription) to verify the solution."),
         epilog=(
             "Output: the iteration log (one line per iteration), then the summary. --quiet prints the "
             "summary only; --verbose adds the car parameters, the re-simulation error of every state, "
@@ -231,7 +232,7 @@ def car_summary(result: Result, *, distance: float, verify_tol: float = VERIFY_T
         _line("energy e(T)", f"= {result.cost:.10g} kJ"),
         _line("iterations", f"= {result.iterations}"),
         _line("wall time", f"= {result.solve_time:.3f} s ({result.solver_time:.3f} s inside the convex solver)"),
-        "Re-simulation check (solve_ivp of the controls from rest):",
+        "Re-simulation check (DOP853 re-simulation of the controls from rest):",
         _line("largest scaled node error", f"= {simulation.max_node_error:.3g}"),
         _line("x(T) minus nodes", f"= {simulation.terminal_error[position]:+.3e} m"),
         _line("e(T) minus nodes", f"= {simulation.terminal_error[energy]:+.3e} kJ"),

@@ -194,7 +194,7 @@ def solve(
     control, and judges the candidate by the ratio of actual to predicted
     reduction of the nonlinear merit ``J + virtual_weight * sum |defect|``.
     Success is declared only when an accepted step is small, the nonlinear
-    defects are negligible, and a ``solve_ivp`` re-simulation of the controls
+    defects are negligible, and an independent re-simulation of the controls
     agrees with the nodes.
 
     Parameters
