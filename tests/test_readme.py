@@ -195,7 +195,10 @@ def test_scripts_in_the_readme_accept_the_options_it_gives_them():
         assert not unknown, f"{script} has no option {sorted(unknown)}"
 
 
-def test_seqcvx_commands_in_the_readme_parse():
+def test_seqcvx_commands_in_the_readme_parse(tmp_path, monkeypatch):
+    # The README's commands write under out/ after 'mkdir -p out': parse them where out/ exists.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "out").mkdir()
     parser = build_parser()
     accepted = {s for action in _subparser(parser, "car")._actions for s in action.option_strings}
     commands = [words[1:] for words in _commands() if words[:1] == ["seqcvx"] and "--help" not in words]
