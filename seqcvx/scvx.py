@@ -11,12 +11,12 @@ from typing import Any
 
 import numpy as np
 
-from .discretize import DERIVATIVES, Derivatives, discretize, rollout
+from .discretize import DERIVATIVES, Derivatives, discretize
 from .errors import ProblemDefinitionError
 from .iteration_log import log_header, log_iterate, log_summary, verbose_output
 from .problem import Problem
 from .result import Iterate, Result, Status
-from .shooting import transcription_rollout
+from .shooting import node_states
 from .simulate import check_controls, simulate
 from .subproblem import Subproblem, SubproblemSolution
 
@@ -94,20 +94,13 @@ def _annotate(note: str) -> Iterator[None]:
         raise
 
 
-def _states_of(problem: Problem, u: np.ndarray) -> np.ndarray:
-    """Node states (N + 1, n_x) under ``u``: the transcription's flow by batched Newton shooting,
-    else (if that does not converge) a coarse RK4 stepping of the intervals in turn."""
-    x = transcription_rollout(problem, u)
-    return rollout(problem, u) if x is None else x
-
-
 def _initial_reference(problem: Problem, guess: Any) -> tuple[np.ndarray, np.ndarray]:
     """Resolve an initial guess into node states (N + 1, n_x) and controls (N, n_u)."""
     if guess is None:
         guess = problem.initial_guess
     if guess is None:
         u = problem.default_controls()
-        return _states_of(problem, u), u
+        return node_states(problem, u), u
     if isinstance(guess, tuple) and len(guess) == 2:
         x = np.asarray(guess[0], dtype=float)
         u = check_controls(problem, guess[1], "initial_guess[1]")
@@ -121,7 +114,7 @@ def _initial_reference(problem: Problem, guess: Any) -> tuple[np.ndarray, np.nda
                 f"'initial_guess[0][0]' must equal x0 = {problem.x0}, got {x[0]}.")
         return x.copy(), u
     u = check_controls(problem, guess, "initial_guess")
-    return _states_of(problem, u), u
+    return node_states(problem, u), u
 
 
 def _scaled_l1(problem: Problem, defect: np.ndarray) -> float:

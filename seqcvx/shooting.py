@@ -25,10 +25,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 
-from .discretize import discretize
+from .discretize import discretize, rollout
 from .problem import Problem
 
-__all__ = ["accurate_flow", "shooting_simulation", "transcription_rollout", "propagate"]
+__all__ = ["accurate_flow", "shooting_simulation", "transcription_rollout", "propagate", "node_states"]
 
 _STAGES = _dop853.N_STAGES
 _A = _dop853.A[:_STAGES, :_STAGES]
@@ -188,3 +188,20 @@ def transcription_rollout(problem: Problem, u: np.ndarray, *, rtol: float = 1e-1
     except Exception:  # noqa: BLE001 - stepping in turn reports any error of the user's code precisely
         return None
     return None
+
+
+def node_states(problem: Problem, u: np.ndarray) -> np.ndarray:
+    """Node states under ``u`` from ``x0``: the transcription's RK4 flow by :func:`transcription_rollout`,
+    or, if that does not converge, a coarse RK4 stepping of the intervals in turn.
+
+    Parameters
+    ----------
+    problem : Problem
+    u : ndarray, shape (N, n_u)
+
+    Returns
+    -------
+    ndarray, shape (N + 1, n_x)
+    """
+    x = transcription_rollout(problem, u)
+    return rollout(problem, u) if x is None else x

@@ -8,10 +8,10 @@ from typing import Any
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .discretize import interval_note, rollout
+from .discretize import interval_note
 from .errors import ProblemDefinitionError
 from .problem import Problem
-from .shooting import shooting_simulation
+from .shooting import node_states, shooting_simulation
 
 __all__ = ["Simulation", "simulate", "check_controls", "SIMULATION_METHODS"]
 
@@ -140,7 +140,7 @@ def simulate(
         raise ProblemDefinitionError(f"'method' must be one of {SIMULATION_METHODS}, got {method!r}.")
     shot = None
     if method == "shooting":
-        guess = rollout(problem, u) if x_nodes is None else x_nodes
+        guess = node_states(problem, u) if x_nodes is None else x_nodes
         try:
             shot = shooting_simulation(problem, u, guess, rtol=rtol, atol=atol, samples=samples)
         except Exception:  # noqa: BLE001 - the interval-by-interval path reports the user's error precisely
