@@ -302,13 +302,24 @@ def available_solvers() -> list[str]:
     -------
     list of str
         The native back-ends that import (``"clarabel"``, ``"osqp"``), then every
-        other installed cvxpy solver, sorted, in lower case.
+        other installed cvxpy solver that can solve a QP (not a pure LP solver such as
+        ``"scipy"``), sorted, in lower case.
     """
     import cvxpy as cp
 
     native = [name for name, (module, _) in _NATIVE.items() if _importable(module)]
-    others = sorted(s.lower() for s in cp.installed_solvers() if s.lower() not in _NATIVE)
+    others = sorted(s.lower() for s in cp.installed_solvers() if s.lower() not in _NATIVE and _handles_qp(s))
     return native + others
+
+
+def _handles_qp(solver: str) -> bool:
+    """Whether the cvxpy solver named ``solver`` can solve a QP: natively, or as a cone
+    program with second-order cones (a linear-programming solver cannot)."""
+    from cvxpy.constraints import SOC
+    from cvxpy.reductions.solvers.defines import SOLVER_MAP_CONIC, SOLVER_MAP_QP
+
+    conic = SOLVER_MAP_CONIC.get(solver)
+    return solver in SOLVER_MAP_QP or (conic is not None and SOC in conic.SUPPORTED_CONSTRAINTS)
 
 
 def make_backend(name: str) -> ClarabelBackend | OSQPBackend | CvxpyBackend:

@@ -136,6 +136,13 @@ def _add_car_command(commands: argparse._SubParsersAction) -> None:
     solving.add_argument("--max-iterations", type=_positive_int, default=_default(solve, "max_iterations"),
                          metavar="K", help="largest number of subproblems (default: %(default)d)")
 
+    transcription = car.add_argument_group("transcription")
+    transcription.add_argument("--substeps", type=_positive_int, default=None, metavar="K",
+                               help="RK4 steps per interval, even (default: 2 * ceil(400 / N), at least 2)")
+    transcription.add_argument("--complex-step", action="store_true",
+                               help="differentiate the dynamics by complex step instead of the car's "
+                                    "analytic Jacobians")
+
     physics = car.add_argument_group("car parameters", "physical parameters (seqcvx.models.car.CarParameters)")
     for item in fields(CarParameters):
         unit, meaning = PARAMETER_UNITS[item.name]
@@ -284,7 +291,8 @@ def _run_car(args: argparse.Namespace) -> int:
     parameters = CarParameters(**{item.name: getattr(args, item.name) for item in fields(CarParameters)})
     try:
         problem = electric_car(args.nodes, distance=args.distance, duration=args.duration,
-                               current_limit=args.current_limit, **asdict(parameters))
+                               current_limit=args.current_limit, analytic_jacobians=not args.complex_step,
+                               substeps=args.substeps, **asdict(parameters))
         with _iteration_log(not args.quiet):
             result = solve(problem, solver=args.solver, max_iterations=args.max_iterations, verify_tol=VERIFY_TOL)
     except _INPUT_ERRORS as exc:
@@ -308,7 +316,8 @@ def _run_car(args: argparse.Namespace) -> int:
             data["inputs"] = {"command": "car", "nodes": args.nodes, "distance": args.distance,
                               "duration": args.duration, "current_limit": args.current_limit,
                               "parameters": asdict(parameters), "solver": args.solver,
-                              "max_iterations": args.max_iterations}
+                              "max_iterations": args.max_iterations, "substeps": problem.substeps,
+                              "complex_step": args.complex_step}
             args.json.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
     except OSError as exc:
         print(f"seqcvx: cannot write the output: {exc}", file=sys.stderr)

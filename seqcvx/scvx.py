@@ -359,7 +359,7 @@ def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Setti
     elif status is Status.SUBPROBLEM_FAILED:
         message = (f"{status.message}: solver {solver!r} returned {sorted(set(unsolved))} on "
                    f"{len(unsolved)} of the last {min(10, len(history))} subproblems")
-    if status is not Status.CONVERGED:
+    if status not in (Status.CONVERGED, Status.SIMULATION_MISMATCH):
         message += "; " + _defect_summary(problem, model.defect, settings.feasibility_tol)
     result = Result(
         t=problem.t, x=x, u=u, cost=cost, status=status, message=message,

@@ -188,3 +188,16 @@ def test_a_closed_pipe_stops_the_command_quietly():
     assert first.startswith(b"seqcvx: electric car")
     assert b"Traceback" not in err and b"Logging error" not in err
     assert process.returncode == 1
+
+
+def test_transcription_options_reach_the_model(tmp_path):
+    """--substeps and --complex-step build the same problem as the library's factory with those arguments."""
+    out = tmp_path / "run.json"
+    assert main(["car", "--nodes", "40", "--substeps", "12", "--complex-step", "-q", "--json", str(out)]) == 0
+    data = json.loads(out.read_text())
+    expected = seqcvx.solve(seqcvx.electric_car(40, substeps=12, analytic_jacobians=False))
+    assert data["cost"] == pytest.approx(expected.cost, rel=1e-12)
+    assert data["inputs"]["substeps"] == 12 and data["inputs"]["complex_step"] is True
+    with pytest.raises(SystemExit) as info:
+        main(["car", "--substeps", "3"])
+    assert info.value.code == 2
