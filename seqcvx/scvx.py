@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .discretize import DERIVATIVES, Derivatives, discretize
+from .discretize import DERIVATIVES, Derivatives, Discretization, discretize
 from .errors import ProblemDefinitionError
 from .iteration_log import log_header, log_iterate, log_summary, verbose_output
 from .problem import Problem
@@ -19,6 +19,7 @@ from .result import Iterate, Result, Status
 from .shooting import node_states
 from .simulate import check_controls, simulate
 from .subproblem import Subproblem, SubproblemSolution
+from .trust import TrustWeight
 
 __all__ = ["solve", "Settings"]
 
@@ -125,43 +126,6 @@ def _scaled_max(problem: Problem, defect: np.ndarray) -> float:
     return float(np.max(np.abs(defect / problem.x_scale)))
 
 
-class TrustWeight:
-    """Adapts the proximal weight ``w`` from the ratio ρ of actual to predicted reduction.
-
-    ρ < 0.01: reject, ``w × 2``; ρ < 0.1: accept, ``w × 2``; ρ < 0.8: accept, keep
-    (unless the step left virtual control); otherwise accept, ``w × 0.5`` — but never
-    below twice the last weight that produced a rejection (a floor that halves on every
-    accepted step), so the weight does not fall straight back to a value that has just
-    failed.
-    """
-
-    def __init__(self, initial: float, bounds: tuple[float, float]) -> None:
-        self.value = float(initial)
-        self.low, self.high = bounds
-        self._floor = self.low
-
-    def update(self, rho: float, *, held_back: bool = False) -> bool:
-        """Adapt the weight to ``rho``; return whether the step is accepted.
-
-        ``held_back`` says the step left virtual control: a trusted model (ρ >= 0.1)
-        then enlarges the region as if ρ were >= 0.8.
-        """
-        if rho < 0.01:
-            self._floor = max(self._floor, 2.0 * self.value)
-            self.value = min(2.0 * self.value, self.high)
-            return False
-        self._floor = max(0.5 * self._floor, self.low)
-        if rho < 0.1:
-            self.value = min(2.0 * self.value, self.high)
-        elif rho >= 0.8 or held_back:
-            self.value = max(0.5 * self.value, self._floor, self.low)
-        return True
-
-    def tighten(self, factor: float) -> None:
-        """Multiply the weight by ``factor`` within its bounds (> 1 tightens the region, < 1 loosens it)."""
-        self.value = float(np.clip(factor * self.value, self.low, self.high))
-
-
 def solve(
     problem: Problem,
     *,
@@ -259,6 +223,32 @@ def solve(
                                         time_limit=math.inf if time_limit is None else time_limit))
 
 
+@dataclass
+class _Reference:
+    """The iterate the next subproblem is built about.
+
+    Attributes
+    ----------
+    x : ndarray, shape (N + 1, n_x)
+    u : ndarray, shape (N, n_u)
+    model : Discretization
+        The linear model about ``(x, u)`` (its ``defect`` is the nonlinear defect).
+    cost : float
+        The user's objective at ``(x, u)``.
+    merit : float
+        ``cost + virtual_weight * sum |defect|`` (scaled).
+    feasible : bool
+        Whether ``(x, u)`` satisfies the convex constraints, so that its merit can be compared.
+    """
+
+    x: np.ndarray
+    u: np.ndarray
+    model: Discretization
+    cost: float
+    merit: float
+    feasible: bool = True
+
+
 def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Settings,
            callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None) -> Result:
     """The iteration of :func:`solve`, with validated settings."""
@@ -269,89 +259,108 @@ def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Setti
         x, u = _initial_reference(problem, initial_guess)
     subproblem = Subproblem(problem, solver=solver, virtual_weight=settings.virtual_weight)
     log_header(problem, solver)
-
     with _annotate("seqcvx: raised while linearising about the initial guess (iteration 0)"):
         model = discretize(problem, x, u, derivatives=settings.derivatives)
     cost, violation = subproblem.evaluate(x, u)
-    merit = cost + settings.virtual_weight * _scaled_l1(problem, model.defect)
     # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
-    reference_feasible = violation <= 1e-9 * (1.0 + abs(cost))
-    trust = TrustWeight(settings.trust_weight, settings.trust_bounds)
+    reference = _Reference(x, u, model, cost, cost + settings.virtual_weight * _scaled_l1(problem, model.defect),
+                           feasible=violation <= 1e-9 * (1.0 + abs(cost)))
     history: list[Iterate] = []
-    status = Status.MAX_ITERATIONS
+    status, reference = _iterate(problem, subproblem, reference, history, settings, callback, start)
+    return _finish(problem, solver, reference, history, status, settings, start)
+
+
+def _iterate(problem: Problem, subproblem: Subproblem, reference: _Reference, history: list[Iterate],
+             settings: Settings, callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None,
+             start: float) -> tuple[Status, _Reference]:
+    """Run the iterations, appending to ``history``; the status they ended with and the last reference."""
+    trust = TrustWeight(settings.trust_weight, settings.trust_bounds)
     for iteration in range(1, settings.max_iterations + 1):
         if time.perf_counter() - start > settings.time_limit:
-            status = Status.TIME_LIMIT
-            break
+            return Status.TIME_LIMIT, reference
         weight = trust.value
-        # The linearised dynamics imposed exactly: a program half the size, and well conditioned
-        # for OSQP.  Only if it cannot be solved does the virtual control come in.
-        candidate = subproblem.solve(x, u, model, weight, virtual=False)
-        exact_dynamics = candidate.solved
-        if not candidate.solved:
-            spent = candidate.solver_time
-            candidate = subproblem.solve(x, u, model, weight, virtual=True)
-            candidate = replace(candidate, solver_time=candidate.solver_time + spent)
+        candidate, exact_dynamics = _propose(subproblem, reference, weight)
         if not candidate.solved:
             history.append(_record(iteration, candidate, np.nan, np.nan, weight, np.nan, False))
-            if _report(history[-1], x, u, callback):
-                status = Status.STOPPED_BY_CALLBACK
-                break
+            if _report(history[-1], reference, callback):
+                return Status.STOPPED_BY_CALLBACK, reference
             if weight >= settings.trust_bounds[1]:
-                status = Status.SUBPROBLEM_FAILED
-                break
+                return Status.SUBPROBLEM_FAILED, reference
             trust.tighten(10.0)
             continue
         with _annotate(f"seqcvx: raised while linearising about the candidate of iteration {iteration}"):
             new_model = discretize(problem, candidate.x, candidate.u, derivatives=settings.derivatives)
-        new_merit = candidate.cost + settings.virtual_weight * _scaled_l1(problem, new_model.defect)
-        model_merit = candidate.cost + settings.virtual_weight * float(np.sum(np.abs(candidate.virtual)))
-        predicted, actual = merit - model_merit, merit - new_merit
-        negligible = 1e-12 * (1.0 + abs(merit))
+        new = _Reference(candidate.x, candidate.u, new_model, candidate.cost,
+                         candidate.cost + settings.virtual_weight * _scaled_l1(problem, new_model.defect))
+        rho, accepted = _judge(reference, candidate, new, trust, settings)
         worst_defect = _scaled_max(problem, new_model.defect)
-        virtual = float(np.max(np.abs(candidate.virtual)))
-        if not reference_feasible:
-            rho, accepted = math.nan, True
-        elif predicted <= negligible:
-            # No predicted gain: accept unless the merit got worse.  If virtual control remains,
-            # the trust region is holding the step back (the solver prefers nu to moving): loosen it.
-            rho, accepted = math.nan, actual >= -negligible
-            if not accepted:
-                trust.tighten(2.0)
-            elif virtual > settings.feasibility_tol:
-                trust.tighten(0.5)
-        else:
-            rho = actual / predicted
-            accepted = trust.update(rho, held_back=virtual > 1e3 * settings.feasibility_tol)
-        history.append(_record(iteration, candidate, new_merit, worst_defect, weight, rho, accepted))
-        converged = (reference_feasible and accepted and worst_defect <= settings.feasibility_tol
+        history.append(_record(iteration, candidate, new.merit, worst_defect, weight, rho, accepted))
+        converged = (reference.feasible and accepted and worst_defect <= settings.feasibility_tol
                      and (candidate.step <= settings.step_tol
-                          or abs(candidate.cost - cost) <= settings.cost_tol * max(1.0, abs(cost))))
+                          or abs(candidate.cost - reference.cost) <= settings.cost_tol * max(1.0, abs(reference.cost))))
         # A null step (no predicted gain) of the exact-dynamics program from a feasible reference: its
         # proximal term, which the predicted gain bounds from above, is zero, so the reference is a
         # fixed point of the subproblem, i.e. stationary.  (With virtual control the penalty alone
         # can make the gain negative, which proves nothing.)
-        stationary = (reference_feasible and exact_dynamics and math.isnan(rho) and not accepted
-                      and _scaled_max(problem, model.defect) <= settings.feasibility_tol)
+        stationary = (reference.feasible and exact_dynamics and math.isnan(rho) and not accepted
+                      and _scaled_max(problem, reference.model.defect) <= settings.feasibility_tol)
         if accepted:
-            x, u, model, merit, cost = candidate.x, candidate.u, new_model, new_merit, candidate.cost
-            reference_feasible = True
-        stop = _report(history[-1], x, u, callback)
+            reference = new
+        stop = _report(history[-1], reference, callback)
         if converged or stationary:
-            status = Status.CONVERGED
-            break
+            return Status.CONVERGED, reference
         if stop:
-            status = Status.STOPPED_BY_CALLBACK
-            break
+            return Status.STOPPED_BY_CALLBACK, reference
         if accepted and _defect_stalled(history, settings.feasibility_tol):
-            status = Status.INFEASIBLE
-            break
+            return Status.INFEASIBLE, reference
+    return Status.MAX_ITERATIONS, reference
 
+
+def _propose(subproblem: Subproblem, reference: _Reference, weight: float) -> tuple[SubproblemSolution, bool]:
+    """The subproblem's solution about ``reference`` and whether it imposes the linearised dynamics exactly.
+
+    The exact-dynamics program comes first: half the size, and well conditioned for OSQP.  Only if
+    it cannot be solved does the virtual control come in.
+    """
+    candidate = subproblem.solve(reference.x, reference.u, reference.model, weight, virtual=False)
+    if candidate.solved:
+        return candidate, True
+    spent = candidate.solver_time
+    candidate = subproblem.solve(reference.x, reference.u, reference.model, weight, virtual=True)
+    return replace(candidate, solver_time=candidate.solver_time + spent), False
+
+
+def _judge(reference: _Reference, candidate: SubproblemSolution, new: _Reference, trust: TrustWeight,
+           settings: Settings) -> tuple[float, bool]:
+    """The ratio ρ of actual to predicted merit reduction (``nan`` if not defined) and whether the
+    candidate is accepted; adapts ``trust``."""
+    if not reference.feasible:
+        return math.nan, True
+    model_merit = candidate.cost + settings.virtual_weight * float(np.sum(np.abs(candidate.virtual)))
+    predicted, actual = reference.merit - model_merit, reference.merit - new.merit
+    negligible = 1e-12 * (1.0 + abs(reference.merit))
+    virtual = float(np.max(np.abs(candidate.virtual)))
+    if predicted <= negligible:
+        # No predicted gain: accept unless the merit got worse.  If virtual control remains,
+        # the trust region is holding the step back (the solver prefers nu to moving): loosen it.
+        accepted = actual >= -negligible
+        if not accepted:
+            trust.tighten(2.0)
+        elif virtual > settings.feasibility_tol:
+            trust.tighten(0.5)
+        return math.nan, accepted
+    rho = actual / predicted
+    return rho, trust.update(rho, held_back=virtual > 1e3 * settings.feasibility_tol)
+
+
+def _finish(problem: Problem, solver: str, reference: _Reference, history: list[Iterate], status: Status,
+            settings: Settings, start: float) -> Result:
+    """Re-simulate the final iterate, settle the status and its message, and build the :class:`Result`."""
     unsolved = [h.subproblem_status for h in history[-10:] if h.subproblem_status != "optimal"]
     if status is Status.MAX_ITERATIONS and len(unsolved) >= 5:
         status = Status.SUBPROBLEM_FAILED  # the convex solver, not the problem, is what failed
     with _annotate("seqcvx: raised while re-simulating the final iterate"):
-        simulation = simulate(problem, u, x_nodes=x)
+        simulation = simulate(problem, reference.u, x_nodes=reference.x)
     message = status.message
     if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
         status = Status.SIMULATION_MISMATCH
@@ -360,12 +369,12 @@ def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Setti
         message = (f"{status.message}: solver {solver!r} returned {sorted(set(unsolved))} on "
                    f"{len(unsolved)} of the last {min(10, len(history))} subproblems")
     if status not in (Status.CONVERGED, Status.SIMULATION_MISMATCH):
-        message += "; " + _defect_summary(problem, model.defect, settings.feasibility_tol)
+        message += "; " + _defect_summary(problem, reference.model.defect, settings.feasibility_tol)
     result = Result(
-        t=problem.t, x=x, u=u, cost=cost, status=status, message=message,
+        t=problem.t, x=reference.x, u=reference.u, cost=reference.cost, status=status, message=message,
         iterations=len(history), history=history, simulation=simulation, solver=solver,
         solve_time=time.perf_counter() - start,
-        solver_time=float(sum(h.solver_time for h in history)), problem=problem, defect=model.defect,
+        solver_time=float(sum(h.solver_time for h in history)), problem=problem, defect=reference.model.defect,
     )
     log_summary(result)
     return result
@@ -385,15 +394,16 @@ def _defect_summary(problem: Problem, defect: np.ndarray, tolerance: float) -> s
             f"between t = {t[where[0]]:.4g} and {t[where[-1] + 1]:.4g} s")
 
 
-def _report(record: Iterate, x: np.ndarray, u: np.ndarray,
+def _report(record: Iterate, reference: _Reference,
             callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None) -> bool:
-    """Log ``record`` and pass it to the callback; True if the callback asks to stop."""
+    """Log ``record`` and pass it, with the reference after the step, to the callback; True if the
+    callback asks to stop."""
     log_iterate(record)
     if callback is None:
         return False
     try:
         with _annotate(f"seqcvx: raised by the callback at iteration {record.iteration}"):
-            callback(record, x.copy(), u.copy())
+            callback(record, reference.x.copy(), reference.u.copy())
     except StopIteration:
         return True
     return False
