@@ -22,6 +22,7 @@ any other name
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -130,20 +131,26 @@ class ClarabelBackend:
                 out.append(c.PowerConeT(extra[0]))
         return out
 
-    def solve(self, program: ConicProgram, *, accuracy: float) -> BackendSolution:
+    def solve(self, program: ConicProgram, *, accuracy: float, time_limit: float = math.inf) -> BackendSolution:
         """Solve ``program`` to Clarabel's default tolerances (1e-8); ``accuracy`` is not needed.
 
         The time reported includes Clarabel's data update (its re-equilibration of the program).
+        ``time_limit`` [s] bounds the solve (status ``"time_limit"`` when reached).
         """
         start = time.perf_counter()
         if self._solver is None:
             settings = self._clarabel.DefaultSettings()
             settings.verbose = False
             settings.presolve_enable = False  # required for in-place data updates
+            settings.time_limit = time_limit
             self._solver = self._clarabel.DefaultSolver(
                 program.P, program.q, program.A, program.b, self._cones(program), settings)
         else:
             self._solver.update(P=program.P.data, q=program.q, A=program.A.data, b=program.b)
+            settings = self._solver.get_settings()
+            if settings.time_limit != time_limit:
+                settings.time_limit = time_limit
+                self._solver.update(settings=settings)
         solution = self._solver.solve()
         elapsed = time.perf_counter() - start
         status = self.STATUS_MAP.get(str(solution.status), f"error: {solution.status}")
@@ -182,6 +189,8 @@ class OSQPBackend:
                     scaling=10, warm_starting=True, check_termination=25)
     #: ADMM's tolerance is never set below this: polishing then recovers the exact solution.
     LOOSEST = 1e-5
+    #: OSQP's own value for "no time limit" [s].
+    NO_TIME_LIMIT = 1e10
 
     def __init__(self) -> None:
         import osqp
@@ -200,8 +209,8 @@ class OSQPBackend:
             row += size
         return lower, program.b
 
-    def solve(self, program: ConicProgram, *, accuracy: float) -> BackendSolution:
-        """Solve ``program`` to absolute and relative tolerance ``accuracy``.
+    def solve(self, program: ConicProgram, *, accuracy: float, time_limit: float = math.inf) -> BackendSolution:
+        """Solve ``program`` to absolute and relative tolerance ``accuracy`` within ``time_limit`` [s].
 
         ADMM runs to ``max(accuracy, LOOSEST)`` and polishing (a solve of the KKT system on
         the identified active set) makes the solution exact; if polishing fails, ADMM goes on,
@@ -216,13 +225,14 @@ class OSQPBackend:
         lower, upper = self._limits(program)
         start = time.perf_counter()
         eps = max(accuracy, self.LOOSEST)
+        limit = min(time_limit, self.NO_TIME_LIMIT)
         if self._solver is None:
             self._solver = self._osqp.OSQP()
             self._solver.setup(_int32(program.P), program.q, _int32(program.A), lower, upper,
-                               eps_abs=eps, eps_rel=eps, **self.SETTINGS)
+                               eps_abs=eps, eps_rel=eps, time_limit=limit, **self.SETTINGS)
         else:
             self._solver.update(q=program.q, l=lower, u=upper, Px=program.P.data, Ax=program.A.data)
-            self._solver.update_settings(eps_abs=eps, eps_rel=eps)
+            self._solver.update_settings(eps_abs=eps, eps_rel=eps, time_limit=limit)
             if self._last is not None:
                 self._solver.warm_start(x=self._last[0], y=self._last[1])
         result = self._solver.solve(raise_error=False)
@@ -249,8 +259,10 @@ class CvxpyBackend:
         self.name = name
         self._solver_name = name.upper()
 
-    def solve(self, program: ConicProgram, *, accuracy: float) -> BackendSolution:
-        """Solve ``program`` with the cvxpy solver at its default tolerances (``accuracy`` unused)."""
+    def solve(self, program: ConicProgram, *, accuracy: float, time_limit: float = math.inf) -> BackendSolution:
+        """Solve ``program`` with the cvxpy solver at its default tolerances (``accuracy`` and
+        ``time_limit`` unused: solvers name these options differently; the loop checks the time
+        between subproblems)."""
         cp = self._cp
         z = cp.Variable(program.q.size)
         P = program.P + program.P.T - sp.diags(program.P.diagonal())

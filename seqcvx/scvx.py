@@ -189,8 +189,10 @@ def solve(
         Midpoint Jacobians with a matrix exponential, or exact derivatives of
         the Runge-Kutta flow (see :mod:`seqcvx.discretize`).
     time_limit : float, optional
-        Wall-clock limit of the iteration [s], checked before each subproblem;
-        reaching it ends the solve with :attr:`Status.TIME_LIMIT`.  No limit by default.
+        Wall-clock limit of the iteration [s]: checked before each subproblem and passed
+        to Clarabel and OSQP as their own limit for the time left; reaching it ends the
+        solve with :attr:`Status.TIME_LIMIT` (the final re-simulation comes on top).
+        No limit by default.
     callback : callable, optional
         Called after every iteration as ``callback(iterate, x, u)`` with the
         :class:`Iterate` record and the reference after the step (shapes
@@ -279,7 +281,8 @@ def _iterate(problem: Problem, subproblem: Subproblem, reference: _Reference, hi
         if time.perf_counter() - start > settings.time_limit:
             return Status.TIME_LIMIT, reference
         weight = trust.value
-        candidate, exact_dynamics = _propose(subproblem, reference, weight)
+        candidate, exact_dynamics = _propose(subproblem, reference, weight,
+                                             start + settings.time_limit - time.perf_counter())
         if not candidate.solved:
             history.append(_record(iteration, candidate, np.nan, np.nan, weight, np.nan, False))
             if _report(history[-1], reference, callback):
@@ -316,17 +319,20 @@ def _iterate(problem: Problem, subproblem: Subproblem, reference: _Reference, hi
     return Status.MAX_ITERATIONS, reference
 
 
-def _propose(subproblem: Subproblem, reference: _Reference, weight: float) -> tuple[SubproblemSolution, bool]:
+def _propose(subproblem: Subproblem, reference: _Reference, weight: float,
+             time_left: float) -> tuple[SubproblemSolution, bool]:
     """The subproblem's solution about ``reference`` and whether it imposes the linearised dynamics exactly.
 
     The exact-dynamics program comes first: half the size, and well conditioned for OSQP.  Only if
-    it cannot be solved does the virtual control come in.
+    it cannot be solved does the virtual control come in.  The convex solver gets ``time_left`` [s].
     """
-    candidate = subproblem.solve(reference.x, reference.u, reference.model, weight, virtual=False)
-    if candidate.solved:
-        return candidate, True
+    candidate = subproblem.solve(reference.x, reference.u, reference.model, weight, virtual=False,
+                                 time_limit=max(time_left, 0.0))
+    if candidate.solved or candidate.status == "time_limit":
+        return candidate, candidate.solved
     spent = candidate.solver_time
-    candidate = subproblem.solve(reference.x, reference.u, reference.model, weight, virtual=True)
+    candidate = subproblem.solve(reference.x, reference.u, reference.model, weight, virtual=True,
+                                 time_limit=max(time_left - spent, 0.0))
     return replace(candidate, solver_time=candidate.solver_time + spent), False
 
 

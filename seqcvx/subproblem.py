@@ -400,7 +400,7 @@ class Subproblem:
         return ConicProgram(P=layout.P, q=q, A=layout.A, b=layout.b, cones=layout.cones)
 
     def solve(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float,
-              *, virtual: bool = True) -> SubproblemSolution:
+              *, virtual: bool = True, time_limit: float = math.inf) -> SubproblemSolution:
         """Solve the subproblem about the reference ``(x, u)``.
 
         Parameters
@@ -416,6 +416,8 @@ class Subproblem:
         virtual : bool
             Include the virtual control; without it the program is smaller but may be
             infeasible (reported as the status ``"infeasible"``).
+        time_limit : float
+            Wall-clock limit of the convex solver [s] (status ``"time_limit"`` when reached).
 
         Returns
         -------
@@ -428,7 +430,7 @@ class Subproblem:
         if virtual not in self._backends:
             self._backends[virtual] = make_backend(self.backend.name)
         try:
-            outcome = self._backends[virtual].solve(program, accuracy=accuracy)
+            outcome = self._backends[virtual].solve(program, accuracy=accuracy, time_limit=time_limit)
         except SolverUnavailableError:
             raise
         except Exception as exc:  # noqa: BLE001 - a solver fault is a failed subproblem, handled by the loop

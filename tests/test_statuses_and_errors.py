@@ -61,6 +61,17 @@ def test_the_time_limit_ends_the_solve_and_is_reported():
     assert result.message.startswith("wall-clock time limit reached")
 
 
+@pytest.mark.parametrize("solver", ["clarabel", "osqp"])
+def test_the_time_limit_reaches_into_a_long_subproblem(solver):
+    # The first subproblem at N = 1000 takes longer than the limit (0.1-0.3 s): the convex solver
+    # itself is stopped, so the call ends shortly after the limit, not after the subproblem.
+    problem = seqcvx.electric_car(1000)
+    result = seqcvx.solve(problem, solver=solver, time_limit=0.02)
+    assert result.status is seqcvx.Status.TIME_LIMIT
+    assert result.history[0].subproblem_status == "time_limit"
+    assert result.history[0].solver_time < 0.06
+
+
 def test_the_callback_sees_every_iterate_and_can_stop_the_solve():
     seen = []
 
@@ -124,11 +135,11 @@ class _Crashing:
     def __init__(self, inner, crash_on):
         self.inner, self.crash_on, self.name = inner, crash_on, inner.name
 
-    def solve(self, program, *, accuracy):
+    def solve(self, program, **options):
         _Crashing.calls += 1
         if _Crashing.calls in self.crash_on:
             raise RuntimeError("solver crashed")
-        return self.inner.solve(program, accuracy=accuracy)
+        return self.inner.solve(program, **options)
 
 
 def _crash_on(monkeypatch, calls):
@@ -192,13 +203,13 @@ class _Refusing(_Crashing):
         super().__init__(inner, refuse_on)
         self.status = status
 
-    def solve(self, program, *, accuracy):
+    def solve(self, program, **options):
         from seqcvx.backends import BackendSolution
 
         _Crashing.calls += 1
         if _Crashing.calls in self.crash_on:
             return BackendSolution(self.status, None, 0.0)
-        return self.inner.solve(program, accuracy=accuracy)
+        return self.inner.solve(program, **options)
 
 
 @pytest.mark.parametrize("status", ["unbounded", "max_iterations", "numerical_error"])
