@@ -62,14 +62,39 @@ def test_the_time_limit_ends_the_solve_and_is_reported():
 
 
 @pytest.mark.parametrize("solver", ["clarabel", "osqp"])
-def test_the_time_limit_reaches_into_a_long_subproblem(solver):
-    # The first subproblem at N = 1000 takes longer than the limit (0.1-0.3 s): the convex solver
-    # itself is stopped, so the call ends shortly after the limit, not after the subproblem.
+def test_a_back_end_stops_at_its_time_limit(solver):
+    from seqcvx.backends import make_backend
+    from seqcvx.discretize import discretize
+    from seqcvx.shooting import node_states
+    from seqcvx.subproblem import Subproblem
+
     problem = seqcvx.electric_car(1000)
-    result = seqcvx.solve(problem, solver=solver, time_limit=0.02)
-    assert result.status is seqcvx.Status.TIME_LIMIT
-    assert result.history[0].subproblem_status == "time_limit"
-    assert result.history[0].solver_time < 0.06
+    u = problem.default_controls()
+    x = node_states(problem, u)
+    program = Subproblem(problem, solver=solver, virtual_weight=300.0).program(
+        x, u, discretize(problem, x, u), 10.0, virtual=False)
+    outcome = make_backend(solver).solve(program, accuracy=1e-8, time_limit=1e-7)
+    assert outcome.status == "time_limit" and outcome.z is None
+
+
+def test_the_convex_solver_is_given_the_time_left(monkeypatch):
+    limits = []
+
+    class Spy(_Crashing):
+        def solve(self, program, **options):
+            limits.append(options["time_limit"])
+            return self.inner.solve(program, **options)
+
+    from seqcvx import subproblem
+    from seqcvx.backends import make_backend
+
+    monkeypatch.setattr(subproblem, "make_backend", lambda name: Spy(make_backend(name), set()))
+    assert seqcvx.solve(seqcvx.electric_car(50), time_limit=100.0).success
+    assert len(limits) >= 10 and all(0.0 < t <= 100.0 for t in limits)
+    assert limits == sorted(limits, reverse=True)  # the time left only shrinks
+    limits.clear()
+    assert seqcvx.solve(seqcvx.electric_car(50)).success
+    assert limits and all(t == float("inf") for t in limits)
 
 
 def test_the_callback_sees_every_iterate_and_can_stop_the_solve():
