@@ -83,11 +83,15 @@ class BackendSolution:
         Primal solution; None unless the status is ``"optimal"`` or ``"optimal_inaccurate"``.
     solver_time : float
         Time in the back-end's setup or data update and solve [s].
+    y : ndarray, shape (m,) or None
+        Dual variables of the rows of ``A`` (None when not solved, or from a back-end that
+        does not report them).
     """
 
     status: str
     z: np.ndarray | None
     solver_time: float
+    y: np.ndarray | None = None
 
 
 class ClarabelBackend:
@@ -156,7 +160,7 @@ class ClarabelBackend:
         status = self.STATUS_MAP.get(str(solution.status), f"error: {solution.status}")
         if status not in SOLVED:
             return BackendSolution(status, None, elapsed)
-        return BackendSolution(status, np.asarray(solution.x), elapsed)
+        return BackendSolution(status, np.asarray(solution.x), elapsed, np.asarray(solution.z))
 
 
 def _int32(matrix: sp.csc_array) -> sp.csc_matrix:
@@ -246,7 +250,7 @@ class OSQPBackend:
         if status not in SOLVED:
             return BackendSolution(status, None, elapsed)
         self._last = (result.x.copy(), result.y.copy())
-        return BackendSolution(status, result.x, elapsed)
+        return BackendSolution(status, result.x, elapsed, result.y.copy())
 
 
 class CvxpyBackend:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -73,6 +74,10 @@ class Iterate:
         Wall time spent inside the convex solver for this subproblem [s].
     subproblem_status : str
         The convex solver's status, as cvxpy reports it (``"optimal"``, ...).
+    multiplier : float
+        Largest absolute multiplier of the linearised dynamics in the subproblem (scaled
+        units): the size ``virtual_weight`` must exceed.  NaN when the back-end reports
+        no dual variables or the subproblem was not solved.
     """
 
     iteration: int
@@ -86,6 +91,7 @@ class Iterate:
     accepted: bool
     solver_time: float
     subproblem_status: str
+    multiplier: float = math.nan
 
 
 @dataclass

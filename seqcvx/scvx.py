@@ -376,6 +376,8 @@ def _finish(problem: Problem, solver: str, reference: _Reference, history: list[
                    f"{len(unsolved)} of the last {min(10, len(history))} subproblems")
     if status not in (Status.CONVERGED, Status.SIMULATION_MISMATCH):
         message += "; " + _defect_summary(problem, reference.model.defect, settings.feasibility_tol)
+    if status in (Status.MAX_ITERATIONS, Status.TIME_LIMIT):
+        message += _weight_hint(history, settings.virtual_weight)
     result = Result(
         t=problem.t, x=reference.x, u=reference.u, cost=reference.cost, status=status, message=message,
         iterations=len(history), history=history, simulation=simulation, solver=solver,
@@ -384,6 +386,22 @@ def _finish(problem: Problem, solver: str, reference: _Reference, history: list[
     )
     log_summary(result)
     return result
+
+
+#: A penalty weight this many times the dynamics' multipliers is flagged as a likely cause of slow progress.
+_HEAVY_PENALTY = 20.0
+
+
+def _weight_hint(history: list[Iterate], virtual_weight: float) -> str:
+    """A hint when ``virtual_weight`` dwarfs the dynamics' multipliers: the merit is then ruled by the
+    steps' second-order defects, the trust region stays tight and the iteration creeps."""
+    multipliers = [h.multiplier for h in history if math.isfinite(h.multiplier)]
+    if not multipliers or virtual_weight <= _HEAVY_PENALTY * multipliers[-1]:
+        return ""
+    largest = multipliers[-1]
+    return (f"; virtual_weight = {virtual_weight:g} is {virtual_weight / largest:.0f} times the largest "
+            f"multiplier of the linearised dynamics ({largest:.3g}), so second-order defects rule the merit: "
+            f"a weight of a few times the multiplier (e.g. virtual_weight={4.0 * largest:.3g}) may converge faster")
 
 
 def _defect_summary(problem: Problem, defect: np.ndarray, tolerance: float) -> str:
@@ -432,4 +450,5 @@ def _record(iteration: int, candidate: SubproblemSolution, merit: float, defect:
     return Iterate(iteration=iteration, merit=merit, model_cost=candidate.cost,
                    virtual_control=virtual, defect=defect, step=candidate.step,
                    trust_weight=weight, rho=rho, accepted=accepted,
-                   solver_time=candidate.solver_time, subproblem_status=candidate.status)
+                   solver_time=candidate.solver_time, subproblem_status=candidate.status,
+                   multiplier=candidate.multiplier)

@@ -63,6 +63,9 @@ class SubproblemSolution:
         Normalised solver status (``"optimal"``, ``"optimal_inaccurate"``, ``"infeasible"``, ...).
     solver_time : float
         Time inside the convex solver [s].
+    multiplier : float
+        Largest absolute multiplier of the linearised dynamics (scaled units); NaN if the
+        back-end reports no dual variables or the subproblem was not solved.
     """
 
     x: np.ndarray
@@ -72,6 +75,7 @@ class SubproblemSolution:
     step: float
     status: str
     solver_time: float
+    multiplier: float = math.nan
 
     @property
     def solved(self) -> bool:
@@ -365,7 +369,7 @@ class Subproblem:
     # -- solve -------------------------------------------------------------------------------
 
     def program(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float,
-                *, virtual: bool = True) -> ConicProgram:
+                *, virtual: bool = True, virtual_weight: float | None = None) -> ConicProgram:
         """Write the linear model and trust region about ``(x, u)`` into the fixed-pattern data.
 
         Parameters
@@ -377,6 +381,9 @@ class Subproblem:
         virtual : bool
             With the virtual control (always feasible), or with the linearised dynamics
             imposed exactly (a smaller program).
+        virtual_weight : float, optional
+            Weight of the L1 penalty on the virtual control; defaults to the one given at
+            construction.
 
         Returns
         -------
@@ -397,10 +404,13 @@ class Subproblem:
         layout.P.data[:] = layout.P_user + weight * layout.P_diag
         q = layout.q_user.copy()
         q[layout.prox_cols] -= weight * np.concatenate([xs.ravel(), us.ravel()])
+        if layout.nu is not None and virtual_weight is not None:
+            q[layout.nu[0].ravel()] = q[layout.nu[1].ravel()] = virtual_weight
         return ConicProgram(P=layout.P, q=q, A=layout.A, b=layout.b, cones=layout.cones)
 
     def solve(self, x: np.ndarray, u: np.ndarray, model: Discretization, trust_weight: float,
-              *, virtual: bool = True, time_limit: float = math.inf) -> SubproblemSolution:
+              *, virtual: bool = True, time_limit: float = math.inf,
+              virtual_weight: float | None = None) -> SubproblemSolution:
         """Solve the subproblem about the reference ``(x, u)``.
 
         Parameters
@@ -418,6 +428,9 @@ class Subproblem:
             infeasible (reported as the status ``"infeasible"``).
         time_limit : float
             Wall-clock limit of the convex solver [s] (status ``"time_limit"`` when reached).
+        virtual_weight : float, optional
+            Weight of the L1 penalty on the virtual control; defaults to the one given at
+            construction.
 
         Returns
         -------
@@ -426,7 +439,7 @@ class Subproblem:
         # A first-order solver need only resolve the step to a fraction of the reference's defect.
         defect = float(np.max(np.abs(model.defect / self._sx)))
         accuracy = float(np.clip(0.01 * defect, 1e-8, 1e-4))
-        program = self.program(x, u, model, trust_weight, virtual=virtual)
+        program = self.program(x, u, model, trust_weight, virtual=virtual, virtual_weight=virtual_weight)
         if virtual not in self._backends:
             self._backends[virtual] = make_backend(self.backend.name)
         try:
@@ -449,5 +462,8 @@ class Subproblem:
         step = float(max(np.max(np.abs((x_new - x) / self._sx)), np.max(np.abs((u_new - u) / self._su))))
         self.Xh.value = z[self._xcol]
         self.Uh.value = z[self._ucol]
+        rows = self.problem.N * self.problem.n_x  # the linearised dynamics are the program's first rows
+        multiplier = math.nan if outcome.y is None else float(np.max(np.abs(outcome.y[:rows])))
         return SubproblemSolution(x=x_new, u=u_new, virtual=virtual_control, cost=float(self.objective.value),
-                                  step=step, status=outcome.status, solver_time=outcome.solver_time)
+                                  step=step, status=outcome.status, solver_time=outcome.solver_time,
+                                  multiplier=multiplier)

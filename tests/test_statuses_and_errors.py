@@ -251,3 +251,45 @@ def test_a_subproblem_the_solver_cannot_solve_is_retried_with_a_tighter_trust_re
     assert len(refused) == 1 and not refused[0].accepted
     following = result.history[refused[0].iteration]  # the next iteration
     assert following.trust_weight == pytest.approx(10.0 * refused[0].trust_weight)
+
+
+def _pendulum():
+    """A damped-free pendulum pulled to rest with a small quadratic cost: its dynamics'
+    multipliers (about 3.7) are two orders below the default virtual_weight of 300."""
+    def dynamics(x, u):
+        return np.stack([x[:, 1], -np.sin(x[:, 0]) + u[:, 0]], axis=1)
+
+    return seqcvx.Problem(dynamics, [1.0, 0.0], n_u=1, horizon=5.0, N=50,
+                          objective=lambda X, U: 0.1 * cp.sum_squares(X) + 0.1 * cp.sum_squares(U))
+
+
+def test_an_oversized_penalty_weight_is_named_in_the_message_with_a_weight_that_works():
+    import re
+
+    result = seqcvx.solve(_pendulum(), max_iterations=40)
+    assert result.status is seqcvx.Status.MAX_ITERATIONS
+    multiplier = result.history[-1].multiplier
+    assert 3.0 < multiplier < 4.5
+    match = re.search(r"virtual_weight = 300 is (\d+) times the largest multiplier .* virtual_weight=([0-9.]+)\)",
+                      result.message)
+    assert match, result.message
+    assert int(match.group(1)) == round(300 / multiplier)
+    advised = seqcvx.solve(_pendulum(), virtual_weight=float(match.group(2)))
+    assert advised.success and advised.iterations <= 15
+    # The same optimum as with another weight of the right size.
+    assert advised.cost == pytest.approx(seqcvx.solve(_pendulum(), virtual_weight=10.0).cost, rel=1e-9)
+
+
+def test_no_hint_when_the_weight_suits_the_multipliers():
+    result = seqcvx.solve(seqcvx.electric_car(100), max_iterations=5)
+    assert result.status is seqcvx.Status.MAX_ITERATIONS
+    assert 300.0 / 20 < result.history[-1].multiplier < 300.0  # early multipliers: 29 to 147
+    assert "times the largest multiplier" not in result.message
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "osqp"])
+def test_both_native_back_ends_report_the_same_multipliers(solver):
+    result = seqcvx.solve(seqcvx.electric_car(60), solver=solver)
+    assert result.success
+    # At the optimum the largest multiplier is the speed equation's, about 71.7 in scaled units.
+    assert result.history[-1].multiplier == pytest.approx(71.7, rel=0.02)
