@@ -13,9 +13,10 @@ Here the same trajectory is found with a few calls on the whole batch:
    method, starting from the given node states: the correction obeys the linear
    recursion ``δ_{k+1} = A_k δ_k + R_k`` with the interval sensitivities ``A_k``.
 
-The result is accepted only when every residual ``R_k`` is below the tolerance, so
-the returned states are a forward simulation up to per-interval errors of the same
-size as an adaptive integrator's.  If the steps stop agreeing (a stiff or explosive
+The result is accepted only when every residual ``R_k`` is below the tolerance and the
+step-doubling check still holds at the final start states, so the returned states are
+a forward simulation up to per-interval errors of the same size as an adaptive
+integrator's.  If the steps stop agreeing (a stiff or explosive
 problem) or Newton does not converge, :func:`shooting_simulation` returns ``None``
 and the caller integrates interval by interval instead.
 """
@@ -119,9 +120,13 @@ def shooting_simulation(
             return None
         coarse = fine
     steps *= 2
-    for _ in range(_NEWTON_PASSES):
+    for passes in range(_NEWTON_PASSES):
         residual = fine[-1] - s[1:]
         if _close(fine[-1], s[1:], scale, rtol, atol):
+            # Newton moved the start states: check the step count where the trajectory now is.
+            if passes and not _close(accurate_flow(problem, s[:-1], u, steps // 2, samples)[-1], fine[-1],
+                                     scale, rtol, atol):
+                return None
             return s, fine
         s[1:] += propagate(discretize(problem, s, u).A, residual)
         fine = accurate_flow(problem, s[:-1], u, steps, samples)
