@@ -6,16 +6,16 @@ Here the same trajectory is found with a few calls on the whole batch:
 
 1. ``Φ_k`` is the Dormand–Prince 8(5,3) Runge–Kutta method (the coefficients of
    scipy's DOP853) with a fixed number ``m`` of steps per interval, applied to all
-   intervals at once.  ``m`` is doubled until the ``m``- and ``2m``-step results agree
-   to the tolerance on every interval (so the ``2m``-step result is about 255 times
-   more accurate than that).
+   intervals at once.  ``m`` is doubled until, at the converged trajectory, the ``m``-
+   and ``m / 2``-step results agree to the tolerance on every interval (so the
+   ``m``-step result is about 255 times more accurate than that).
 2. The shooting equations ``R_k(s) = Φ_k(s_k) - s_{k+1} = 0`` are solved by Newton's
    method, starting from the given node states: the correction obeys the linear
    recursion ``δ_{k+1} = A_k δ_k + R_k`` with the interval sensitivities ``A_k``.
 
 The result is accepted only when every residual ``R_k`` is below the tolerance and the
-step-doubling check still holds at the final start states, so the returned states are
-a forward simulation up to per-interval errors of the same size as an adaptive
+step-doubling check holds at the final start states, so the returned states are a
+forward simulation up to per-interval errors of the same size as an adaptive
 integrator's.  If the steps stop agreeing (a stiff or explosive
 problem) or Newton does not converge, :func:`shooting_simulation` returns ``None``
 and the caller integrates interval by interval instead.
@@ -107,29 +107,22 @@ def shooting_simulation(
         None if the flow or Newton's method did not reach the tolerance.
     """
     scale = problem.x_scale
-    steps = samples * max(1, int(np.ceil(problem.substeps / (2 * samples))))
-    s = np.array(guess, dtype=float)
-    s[0] = problem.x0
-    coarse = accurate_flow(problem, s[:-1], u, steps, samples)
-    while True:
-        fine = accurate_flow(problem, s[:-1], u, 2 * steps, samples)
-        if _close(coarse[-1], fine[-1], scale, rtol, atol):
-            break
-        steps *= 2
-        if 2 * steps > _MAX_STEPS:
-            return None
-        coarse = fine
-    steps *= 2
-    for passes in range(_NEWTON_PASSES):
-        residual = fine[-1] - s[1:]
-        if _close(fine[-1], s[1:], scale, rtol, atol):
-            # Newton moved the start states: check the step count where the trajectory now is.
-            if passes and not _close(accurate_flow(problem, s[:-1], u, steps // 2, samples)[-1], fine[-1],
-                                     scale, rtol, atol):
-                return None
-            return s, fine
-        s[1:] += propagate(discretize(problem, s, u).A, residual)
+    steps = 2 * samples * max(1, int(np.ceil(problem.substeps / (2 * samples))))
+    while steps <= _MAX_STEPS:
+        s = np.array(guess, dtype=float)
+        s[0] = problem.x0
         fine = accurate_flow(problem, s[:-1], u, steps, samples)
+        for _ in range(_NEWTON_PASSES):
+            if _close(fine[-1], s[1:], scale, rtol, atol):
+                break
+            s[1:] += propagate(discretize(problem, s, u).A, fine[-1] - s[1:])
+            fine = accurate_flow(problem, s[:-1], u, steps, samples)
+        else:
+            return None
+        # Step doubling where the trajectory now is: half the steps must agree to the tolerance.
+        if _close(accurate_flow(problem, s[:-1], u, steps // 2, samples)[-1], fine[-1], scale, rtol, atol):
+            return s, fine
+        steps *= 2
     return None
 
 
