@@ -250,7 +250,7 @@ class OSQPBackend:
         if status not in SOLVED:
             return BackendSolution(status, None, elapsed)
         self._last = (result.x.copy(), result.y.copy())
-        return BackendSolution(status, result.x, elapsed, result.y.copy())
+        return BackendSolution(status, result.x, elapsed, self._last[1])
 
 
 class CvxpyBackend:
@@ -349,8 +349,8 @@ def make_backend(name: str) -> ClarabelBackend | OSQPBackend | CvxpyBackend:
     Returns
     -------
     ClarabelBackend or OSQPBackend or CvxpyBackend
-        A new back-end, with a ``solve(program, *, accuracy)`` method returning a
-        :class:`BackendSolution`.
+        A new back-end, with a ``solve(program, *, accuracy, time_limit)`` method returning
+        a :class:`BackendSolution`.
 
     Raises
     ------

@@ -108,6 +108,8 @@ def log_iterate(record: Iterate) -> None:
     ----------
     record : Iterate
     """
+    if not LOGGER.isEnabledFor(logging.INFO):
+        return  # quiet: spare the formatting on every iteration
     accepted = "yes" if record.accepted else "no"
     if record.subproblem_status != "optimal":
         accepted += f" ({record.subproblem_status})"

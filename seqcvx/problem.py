@@ -334,10 +334,17 @@ class Problem:
         eye = np.eye(n) * (1j * _COMPLEX_STEP)
         z = np.concatenate([x, u], axis=1)
         zc = (z[None, :, :] + eye[:, None, :]).reshape(n * K, n)
-        if not checked:
+        if checked:
+            dx = self._complex_step_values(zc, x, u)
+        else:
             dx = self.f(zc[:, : self.n_x], zc[:, self.n_x:], checked=False)
-            d = (dx.imag / _COMPLEX_STEP).reshape(n, K, self.n_x).transpose(1, 2, 0)
-            return d[:, :, : self.n_x], d[:, :, self.n_x:]
+        d = (dx.imag / _COMPLEX_STEP).reshape(n, K, self.n_x).transpose(1, 2, 0)
+        return d[:, :, : self.n_x], d[:, :, self.n_x:]
+
+    def _complex_step_values(self, zc: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The dynamics at the complex-perturbed points ``zc`` (n * K, n_x + n_u), checked: they must
+        accept complex input, keep the imaginary part and stay finite (naming the row of ``x``, ``u``)."""
+        K = x.shape[0]
         try:
             dx = self.f(zc[:, : self.n_x], zc[:, self.n_x:])
         except TypeError as exc:
@@ -357,8 +364,7 @@ class Problem:
             raise DynamicsError(
                 f"'dynamics' returned {np.real(dx[row, j])} for state {j} ({self.state_names[j]}) during "
                 f"complex-step differentiation at row {k} of the batch (x={x[k]}, u={u[k]}).")
-        d = (dx.imag / _COMPLEX_STEP).reshape(n, K, self.n_x).transpose(1, 2, 0)
-        return d[:, :, : self.n_x], d[:, :, self.n_x:]
+        return dx
 
     def _check_dynamics(self) -> None:
         """Call the dynamics (and Jacobians) once on a batch of two to check their shapes."""

@@ -251,6 +251,12 @@ class _Reference:
     feasible: bool = True
 
 
+def _reference(problem: Problem, x: np.ndarray, u: np.ndarray, model: Discretization, cost: float,
+               virtual_weight: float, *, feasible: bool = True) -> _Reference:
+    """The reference ``(x, u)`` with its merit ``cost + virtual_weight * sum |defect|`` (scaled)."""
+    return _Reference(x, u, model, cost, cost + virtual_weight * _scaled_l1(problem, model.defect), feasible)
+
+
 def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Settings,
            callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None) -> Result:
     """The iteration of :func:`solve`, with validated settings."""
@@ -265,7 +271,7 @@ def _solve(problem: Problem, *, solver: str, initial_guess: Any, settings: Setti
         model = discretize(problem, x, u, derivatives=settings.derivatives)
     cost, violation = subproblem.evaluate(x, u)
     # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
-    reference = _Reference(x, u, model, cost, cost + settings.virtual_weight * _scaled_l1(problem, model.defect),
+    reference = _reference(problem, x, u, model, cost, settings.virtual_weight,
                            feasible=violation <= 1e-9 * (1.0 + abs(cost)))
     history: list[Iterate] = []
     status, reference = _iterate(problem, subproblem, reference, history, settings, callback, start)
@@ -293,8 +299,7 @@ def _iterate(problem: Problem, subproblem: Subproblem, reference: _Reference, hi
             continue
         with _annotate(f"seqcvx: raised while linearising about the candidate of iteration {iteration}"):
             new_model = discretize(problem, candidate.x, candidate.u, derivatives=settings.derivatives)
-        new = _Reference(candidate.x, candidate.u, new_model, candidate.cost,
-                         candidate.cost + settings.virtual_weight * _scaled_l1(problem, new_model.defect))
+        new = _reference(problem, candidate.x, candidate.u, new_model, candidate.cost, settings.virtual_weight)
         rho, accepted = _judge(reference, candidate, new, trust, settings)
         worst_defect = _scaled_max(problem, new_model.defect)
         history.append(_record(iteration, candidate, new.merit, worst_defect, weight, rho, accepted))
