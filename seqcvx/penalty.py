@@ -210,6 +210,29 @@ class Penalty:
                 raised = True
         return raised
 
+    def weighs_differently(self, other: Penalty, virtual: bool, rows: ElasticRows | None) -> bool:
+        """Whether a subproblem's program would weigh anything differently under ``other``'s weights.
+
+        The program sees the dynamics weights only through its virtual control, and the constraint
+        weights only through the buffers of its nonconvex rows.
+
+        Parameters
+        ----------
+        other : Penalty
+            The weights to compare with.
+        virtual : bool
+            Whether the program has virtual control.
+        rows : ElasticRows or None
+            Its nonconvex rows.
+
+        Returns
+        -------
+        bool
+        """
+        if virtual and not np.array_equal(self.dynamics, other.dynamics):
+            return True
+        return rows is not None and not np.array_equal(self.constraints[rows.name], other.constraints[rows.name])
+
     def columns(self, n_intervals: int, rows: ElasticRows | None) -> tuple[np.ndarray, np.ndarray]:
         """The cost of each virtual-control column and each buffer in the subproblem.
 

@@ -378,10 +378,13 @@ class _Solve:
                                          reference.rows, candidate.buffers, settings.feasibility_tol)
             if raised:
                 reference = self.remerit(reference)
-                # The step was optimal for the old weights: judged by the new ones it may predict no gain.
-                resolved, resolved_exact = self.propose(reference, weight)
-                if resolved.solved:
-                    candidate, exact_dynamics = resolved, resolved_exact
+                # The step was optimal for the old weights: judged by the new ones it may predict no gain.  (A
+                # program that weighs nothing differently, e.g. exact dynamics without nonconvex rows, would
+                # return the same step.)
+                if self.penalty.weighs_differently(kept_penalty, not exact_dynamics, reference.rows):
+                    resolved, resolved_exact = self.propose(reference, weight)
+                    if resolved.solved:
+                        candidate, exact_dynamics = resolved, resolved_exact
             with _annotate(f"seqcvx: raised while linearising about the candidate of iteration {iteration}"):
                 new = self.reference(candidate.x, candidate.w, candidate.cost)
                 predicted = self.predicted(reference, candidate)
