@@ -427,7 +427,7 @@ class _Solve:
                         > MULTIPLIER_JUMP * self._last_multiplier)
                 if math.isfinite(candidate.multiplier):
                     self._last_multiplier = candidate.multiplier
-                if settings.second_order and not jump:
+                if settings.second_order and not jump and not converged:  # (a converged reference needs none)
                     with _annotate(f"seqcvx: raised while computing the curvature at iteration {iteration}"):
                         reference.curvature = self.curvature(reference, candidate)
             stop = self.report(self.history[-1], reference)
