@@ -92,18 +92,21 @@ def complex_step_value_and_jacobians(
     jacobians : list of ndarray
         One array per input, of shape ``(K, n_out, n_i)``.
     """
-    sizes = [a.shape[1] for a in inputs]
-    K, n = inputs[0].shape[0], sum(sizes)
+    bounds = np.cumsum([0] + [a.shape[1] for a in inputs]).tolist()  # input i: columns bounds[i]:bounds[i+1]
+    K, n = inputs[0].shape[0], bounds[-1]
     z = np.concatenate(inputs, axis=1)
-    zc = (z[None, :, :] + np.eye(n)[:, None, :] * (1j * COMPLEX_STEP)).reshape(n * K, n)
-    parts = np.split(zc, np.cumsum(sizes)[:-1], axis=1)
+    # Row block j of zc is the batch with column j moved by i * COMPLEX_STEP.
+    zc = np.repeat(z[None].astype(complex), n, axis=0)
+    zc[np.arange(n), :, np.arange(n)] += 1j * COMPLEX_STEP
+    zc = zc.reshape(n * K, n)
+    parts = [zc[:, start:stop] for start, stop in zip(bounds[:-1], bounds[1:], strict=True)]
     if checked:
         out = _checked_values(function, parts, z, label, output_names, K)
     else:
         out = np.asarray(function(*parts))
     out = out.reshape(n, K, -1)
-    d = (out.imag / COMPLEX_STEP).transpose(1, 2, 0)
-    return out[0].real, np.split(d, np.cumsum(sizes)[:-1], axis=2)
+    d = np.ascontiguousarray((out.imag * (1.0 / COMPLEX_STEP)).transpose(1, 2, 0))
+    return out[0].real, [d[:, :, start:stop] for start, stop in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
 def _checked_values(function: Callable[..., np.ndarray], parts: list[np.ndarray], z: np.ndarray, label: str,

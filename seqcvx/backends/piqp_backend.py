@@ -132,7 +132,7 @@ class PIQPBackend:
     }
     #: PIQP's own iteration limit (its default), kept unless the time limit needs fewer.
     MAX_ITERATIONS = 250
-    SETTINGS = dict(verbose=False, eps_abs=1e-9, eps_rel=1e-10)
+    SETTINGS = dict(verbose=False, eps_abs=1e-8, eps_rel=1e-9)  # PIQP's defaults
 
     def __init__(self) -> None:
         import piqp
