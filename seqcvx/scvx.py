@@ -37,7 +37,7 @@ DENSE_SAMPLES = 50
 #: A step whose ratio of actual to predicted merit reduction falls below this gets a second-order correction.
 SOC_BELOW = 0.75
 #: After an accepted step shorter than this (scaled, largest component) the curvature is kept, not recomputed
-#: (development set: 540 -> 524 iterations, 3 % fewer flows, no problem slower; 1e-2 fails particle steering).
+#: (development set: 543 -> 527 iterations, 3 % fewer flows, no problem slower; 1e-2 fails particle steering).
 REUSE_BELOW = 3e-4
 #: Fractions of a rejected step tried, in turn, before the trust region is tightened (empty: none).
 BACKTRACK = (0.5, 0.25)

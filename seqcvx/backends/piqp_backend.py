@@ -132,7 +132,7 @@ class PIQPBackend:
     }
     #: PIQP's own iteration limit (its default), kept unless the time limit needs fewer.
     MAX_ITERATIONS = 250
-    SETTINGS = dict(verbose=False, eps_abs=1e-8, eps_rel=1e-9)  # PIQP's defaults
+    SETTINGS = dict(verbose=False, eps_abs=1e-9, eps_rel=1e-10)
 
     def __init__(self) -> None:
         import piqp
@@ -143,7 +143,8 @@ class PIQPBackend:
         self._seconds_per_iteration = math.nan
 
     def solve(self, program: ConicProgram, *, accuracy: float, time_limit: float = math.inf) -> BackendSolution:
-        """Solve ``program`` to PIQP's default tolerances (1e-8 absolute, 1e-9 relative).
+        """Solve ``program`` to 1e-9 absolute, 1e-10 relative (ten times tighter than PIQP's defaults: a parameter in
+        a flat direction of the cost, as the car's gear ratio, is found to about the square root of it).
 
         Parameters
         ----------
