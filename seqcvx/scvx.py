@@ -36,9 +36,6 @@ __all__ = ["solve", "Settings", "DENSE_SAMPLES", "REFINEMENTS", "DERIVATIVE_POIN
 DENSE_SAMPLES = 50
 #: A step whose ratio of actual to predicted merit reduction falls below this gets a second-order correction.
 SOC_BELOW = 0.75
-#: After an accepted step shorter than this (scaled, largest component) the curvature is kept, not recomputed
-#: (development set: 543 -> 527 iterations, 3 % fewer flows, no problem slower; 1e-2 fails particle steering).
-REUSE_BELOW = 3e-4
 #: Fractions of a rejected step tried, in turn, before the trust region is tightened (empty: none).
 BACKTRACK = (0.5, 0.25)
 #: After this many exact-dynamics steps rejected in a row, the virtual control may take part of the defect.
@@ -423,7 +420,7 @@ class _Solve:
                 reference = self.remerit(reference)
             self._exact_rejected = self._exact_rejected + 1 if exact_dynamics and not accepted else 0
             if accepted:
-                previous, reference = reference, new
+                reference = new
                 # Multipliers that jump by an order of magnitude come from a step far from where they mean
                 # anything: a curvature built from them would feed the next jump; take a first-order step.
                 jump = (self._last_multiplier is not None and candidate.multiplier
@@ -431,11 +428,8 @@ class _Solve:
                 if math.isfinite(candidate.multiplier):
                     self._last_multiplier = candidate.multiplier
                 if settings.second_order and not jump and not converged:  # (a converged reference needs none)
-                    if candidate.step < REUSE_BELOW and previous.curvature is not None:
-                        reference.curvature = previous.curvature  # a step this short barely moves it
-                    else:
-                        with _annotate(f"seqcvx: raised while computing the curvature at iteration {iteration}"):
-                            reference.curvature = self.curvature(reference, candidate)
+                    with _annotate(f"seqcvx: raised while computing the curvature at iteration {iteration}"):
+                        reference.curvature = self.curvature(reference, candidate)
             stop = self.report(self.history[-1], reference)
             if converged or stationary:
                 return Status.CONVERGED, reference

@@ -1,5 +1,4 @@
-"""What the iteration spends: no subproblem solved twice for nothing, no curvature recomputed after a step too
-short to move it, none at a converged reference."""
+"""What the iteration spends: no subproblem solved twice for nothing, no curvature at a converged reference."""
 
 import numpy as np
 import pytest
@@ -35,9 +34,9 @@ def test_no_subproblem_is_solved_twice_in_a_row(monkeypatch: pytest.MonkeyPatch,
 
 
 @pytest.mark.parametrize("kind", ["brachistochrone", "keep_out"])
-def test_curvature_is_computed_only_where_it_can_change(monkeypatch: pytest.MonkeyPatch, kind: str) -> None:
-    """After every accepted step but the last: computed, unless the step was shorter than REUSE_BELOW (then the
-    previous curvature is kept); the answer is IPOPT's (README's test-set table)."""
+def test_curvature_is_computed_where_it_is_used(monkeypatch: pytest.MonkeyPatch, kind: str) -> None:
+    """After every accepted step but the converged one (and a multiplier jump's); the answer is IPOPT's (README's
+    test-set table)."""
     computed: list[int] = []
     original = scvx._Solve.curvature
 
@@ -51,15 +50,11 @@ def test_curvature_is_computed_only_where_it_can_change(monkeypatch: pytest.Monk
     result = seqcvx.solve(problem)
     assert result.success
     assert result.cost == pytest.approx(ipopt, rel=1e-8)
-    expected, short, last = [], 0, None
+    expected, last = [], None
     for h in (h for h in result.history if h.accepted):
         # (multipliers an order of magnitude above the last accepted step's give a first-order step instead)
         jump = last is not None and h.multiplier > scvx.MULTIPLIER_JUMP * last
         last = h.multiplier if np.isfinite(h.multiplier) else last
         if h.iteration < result.iterations and not jump:
-            if h.step >= scvx.REUSE_BELOW:
-                expected.append(h.iteration)
-            else:
-                short += 1
+            expected.append(h.iteration)
     assert computed == expected
-    assert short >= 1  # some step was short enough to keep the curvature

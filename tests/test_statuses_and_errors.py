@@ -178,10 +178,9 @@ def _crash_on(monkeypatch, calls):
 
 
 def test_a_solver_exception_is_a_failed_subproblem_and_the_loop_recovers(monkeypatch):
-    # Call 1 is iteration 1's program, call 2 the same again with the weights its multipliers raised; calls 3
-    # (iteration 2's exact-dynamics program) and 4 (its virtual-control fallback) crash, then call 8 (a fallback to
-    # the virtual control absorbs it).
-    _crash_on(monkeypatch, {3, 4, 8})
+    # Call 1 is iteration 1's program; calls 2 (iteration 2's exact-dynamics program) and 3 (its virtual-control
+    # fallback) crash, then call 6 (a later exact-dynamics program: its fallback to the virtual control absorbs it).
+    _crash_on(monkeypatch, {2, 3, 6})
     result = seqcvx.solve(seqcvx.electric_car(50))
     assert result.success, result.message
     assert result.cost == pytest.approx(23.1171166, rel=1e-6)  # the optimum, as without the crashes
