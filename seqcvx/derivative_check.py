@@ -201,7 +201,7 @@ def check_derivatives(problem: Problem, *, initial_guess: Any = None, random_poi
     random_points = count(random_points, "random_points", 0)
     rtol, difference_rtol = _positive(rtol, "rtol"), _positive(difference_rtol, "difference_rtol")
     model = FlowModel(problem)
-    x, w = initial_reference(problem, model, initial_guess)
+    x, w, _ = initial_reference(problem, model, initial_guess)
     report = check_at_points(problem, x, w, model.node_times(w), random_points=random_points,
                              rng=np.random.default_rng(seed), rtol=rtol, difference_rtol=difference_rtol)
     if verbose:

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from .discretize import Discretization
 from .errors import ProblemDefinitionError
 from .flow_model import FlowModel
 from .problem import Problem
@@ -62,7 +63,8 @@ def _labels(guess: Any) -> dict[str, str]:
     return dict.fromkeys(GUESS_KEYS, "initial_guess")
 
 
-def initial_reference(problem: Problem, model: FlowModel, guess: Any) -> tuple[np.ndarray, np.ndarray]:
+def initial_reference(problem: Problem, model: FlowModel,
+                      guess: Any) -> tuple[np.ndarray, np.ndarray, Discretization | None]:
     """The node states and extended controls of the first reference.
 
     Parameters
@@ -78,6 +80,8 @@ def initial_reference(problem: Problem, model: FlowModel, guess: Any) -> tuple[n
     -------
     x : ndarray, shape (N + 1, n_x)
     w : ndarray, shape (N, n_w)
+    linear : Discretization or None
+        The variational linearisation about ``(x, w)`` where the states' rollout made one.
 
     Raises
     ------
@@ -95,7 +99,8 @@ def initial_reference(problem: Problem, model: FlowModel, guess: Any) -> tuple[n
         check_final_time(problem, values["final_time"], label["final_time"], within_bounds=True)
     w = model.controls(u, p, T)
     if "x" not in values:
-        return node_states(model, w), w
+        x, linear = node_states(model, w)
+        return x, w, linear
     x = np.asarray(values["x"], dtype=float)
     label = label["x"]
     if x.shape != (problem.N + 1, problem.n_x):
@@ -104,4 +109,4 @@ def initial_reference(problem: Problem, model: FlowModel, guess: Any) -> tuple[n
         raise ProblemDefinitionError(f"'{label}' must be finite.")
     if not np.allclose(x[0], problem.x0):
         raise ProblemDefinitionError(f"'{label}[0]' must equal x0 = {problem.x0}, got {x[0]}.")
-    return x.copy(), w
+    return x.copy(), w, None

@@ -313,7 +313,9 @@ class _Solve:
         """Iterate from ``initial_guess`` to a status, then re-simulate and report."""
         problem = self.problem
         with _annotate("seqcvx: raised while simulating the initial guess"):
-            x, w = initial_reference(problem, self.model, initial_guess)
+            x, w, linear = initial_reference(problem, self.model, initial_guess)
+        if self.settings.derivatives != "variational" or self.points.inner:
+            linear = None  # the rollout's own linearisation is not the one the iteration uses
         self._guess = w[:, : problem.n_u].copy()
         self._derivatives = check_at_points(problem, x, w, self.model.node_times(w), random_points=DERIVATIVE_POINTS,
                                             rng=np.random.default_rng(0))
@@ -325,7 +327,7 @@ class _Solve:
             self.penalty = Penalty(problem.n_x, len(constraint_names(problem)), self.settings.virtual_weight,
                                    scale=self.subproblem.user.magnitude())
             # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
-            reference = self.reference(x, w, cost, feasible=violation <= 1e-9 * (1.0 + abs(cost)))
+            reference = self.reference(x, w, cost, feasible=violation <= 1e-9 * (1.0 + abs(cost)), linear=linear)
         refinements = 0
         while True:
             status, reference = self.iterate(reference)

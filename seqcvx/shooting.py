@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate._ivp import dop853_coefficients as _dop853
 
-from .discretize import discretize, rollout
+from .discretize import Discretization, discretize, rollout
 from .flow_model import FlowModel
 
 __all__ = ["accurate_flow", "shooting_simulation", "transcription_rollout", "propagate", "node_states"]
@@ -197,7 +197,7 @@ def propagate(A: np.ndarray, residual: np.ndarray) -> np.ndarray:
 
 
 def transcription_rollout(model: FlowModel, w: np.ndarray, *, rtol: float = 1e-10,
-                          atol: float = 1e-12, passes: int = 8) -> np.ndarray | None:
+                          atol: float = 1e-12, passes: int = 8) -> tuple[np.ndarray, Discretization] | None:
     """Node states of the transcription's own RK4 flow from ``x0`` under ``w``, by Newton shooting.
 
     The same states as stepping ``model.substeps`` RK4 steps per interval in turn,
@@ -216,16 +216,17 @@ def transcription_rollout(model: FlowModel, w: np.ndarray, *, rtol: float = 1e-1
 
     Returns
     -------
-    ndarray, shape (N + 1, n_x), or None
-        None if Newton's method did not reach the tolerance (or the dynamics failed on
-        an iterate far from the trajectory): the caller then steps the intervals in turn.
+    (ndarray, Discretization), or None
+        The node states, shape (N + 1, n_x), and the (variational) linearisation about them that
+        confirmed them; None if Newton's method did not reach the tolerance (or the dynamics failed
+        on an iterate far from the trajectory): the caller then steps the intervals in turn.
     """
     s = np.tile(model.x0, (model.N + 1, 1))
     try:
         for _ in range(passes):
             linear = discretize(model, s, w)
             if _close(linear.flow, s[1:], model.x_scale, rtol, atol):
-                return s
+                return s, linear
             s[1:] += propagate(linear.A, linear.defect)
             if not np.all(np.isfinite(s)):
                 return None
@@ -234,7 +235,7 @@ def transcription_rollout(model: FlowModel, w: np.ndarray, *, rtol: float = 1e-1
     return None
 
 
-def node_states(model: FlowModel, w: np.ndarray) -> np.ndarray:
+def node_states(model: FlowModel, w: np.ndarray) -> tuple[np.ndarray, Discretization | None]:
     """Node states under ``w`` from ``x0``: the transcription's RK4 flow by :func:`transcription_rollout`,
     or, if that does not converge, a coarse RK4 stepping of the intervals in turn.
 
@@ -247,7 +248,9 @@ def node_states(model: FlowModel, w: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (N + 1, n_x)
+    x : ndarray, shape (N + 1, n_x)
+    linear : Discretization or None
+        The variational linearisation about ``x`` (None after the coarse stepping).
     """
-    x = transcription_rollout(model, w)
-    return rollout(model, w) if x is None else x
+    found = transcription_rollout(model, w)
+    return (rollout(model, w), None) if found is None else found

@@ -266,7 +266,7 @@ def simulate(
     t = problem.node_times(T)
     shot = None
     if method == "shooting":
-        guess = node_states(model, w) if x_nodes is None else x_nodes
+        guess = node_states(model, w)[0] if x_nodes is None else x_nodes
         try:
             shot = shooting_simulation(model, w, guess, rtol=rtol, atol=atol, samples=samples)
         except Exception:  # noqa: BLE001 - the interval-by-interval path reports the user's error precisely

@@ -27,8 +27,11 @@ def test_transcription_rollout_equals_stepping_in_turn(N):
     problem = seqcvx.electric_car(N)
     rng = np.random.default_rng(N)
     for u in (seqcvx.seed_pulse(N), rng.uniform(-1.0, 1.0, (N, 1))):
-        x = transcription_rollout(FlowModel(problem), u)
-        assert x is not None
+        found = transcription_rollout(FlowModel(problem), u)
+        assert found is not None
+        x, linear = found
+        np.testing.assert_array_equal(linear.defect, linear.flow - x[1:])
+        assert np.max(np.abs(linear.defect) / problem.x_scale) < 1e-9
         expected = rollout(FlowModel(problem), u, substeps=problem.substeps)
         assert np.max(np.abs(x - expected) / problem.x_scale) < 1e-9
 

@@ -72,7 +72,7 @@ def test_a_back_end_stops_at_its_time_limit(solver):
     problem = seqcvx.electric_car(1000)
     u = problem.default_controls()
     model = FlowModel(problem)
-    x = node_states(model, u)
+    x, _ = node_states(model, u)
     program = Subproblem(problem, model, solver=solver, virtual_weight=300.0).program(
         x, u, discretize(model, x, u), None, 10.0, virtual=False)
     outcome = make_backend(solver).solve(program, accuracy=1e-8, time_limit=1e-7)
