@@ -358,22 +358,24 @@ class Subproblem:
         """The user's quadratic cost as entries of the curvature blocks: ``(block, i, j, value)``, each entry
         in the first block holding both its columns; None if an entry lies in no block (a cost coupling
         different intervals, or the user's auxiliary variables), so that it cannot join the Riccati recursion."""
-        places: dict[int, list[tuple[int, int]]] = {}
-        for b, columns in enumerate(block_cols):
-            for local, column in enumerate(columns):
-                places.setdefault(int(column), []).append((b, local))
-        found = []
-        for row, col, value in zip(P.row.tolist(), P.col.tolist(), P.data.tolist(), strict=True):
-            where = dict(places.get(row, []))
-            shared = next(((b, where[b], lc) for b, lc in places.get(col, []) if b in where), None)
-            if shared is None:
-                return None
-            found.append((*shared, value))
-        if not found:
+        n_blocks, size = block_cols.shape
+        if not P.nnz:
             empty = np.zeros(0, dtype=int)
             return empty, empty, empty, np.zeros(0)
-        b, i, j, v = (np.array(column) for column in zip(*found, strict=True))
-        return b.astype(int), i.astype(int), j.astype(int), v.astype(float)
+        # member[c, b]: 1 + the place of column c in block b (0: not in it)
+        member = sp.csr_array((np.tile(np.arange(1.0, size + 1.0), n_blocks),
+                               (block_cols.ravel(), np.repeat(np.arange(n_blocks), size))),
+                              shape=(max(int(block_cols.max()) + 1, P.shape[0]), n_blocks))
+        row_places, col_places = member[P.row], member[P.col]
+        shared = sp.csr_array((row_places != 0).multiply(col_places != 0))
+        shared.sort_indices()
+        if np.any(np.diff(shared.indptr) == 0):
+            return None
+        b = shared.indices[shared.indptr[:-1]]  # the first block holding both columns
+        entries = np.arange(P.nnz)
+        i = np.asarray(row_places[entries, b]).ravel() - 1.0
+        j = np.asarray(col_places[entries, b]).ravel() - 1.0
+        return b.astype(int), i.astype(int), j.astype(int), np.asarray(P.data, dtype=float)
 
     @staticmethod
     def _positions(entries: tuple[np.ndarray, np.ndarray], pattern: sp.csc_array) -> np.ndarray:
