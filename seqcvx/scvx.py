@@ -308,6 +308,7 @@ class _Solve:
         self._last_multiplier: float | None = None
         self._infeasibility: list[tuple[float, float]] = []
         self._contradiction: str | None = None  # the convex constraints' contradiction, once looked for
+        self.mirror = 1.0  # the mirrored fraction of negative curvature (see adapt_mirror)
 
     def run(self, initial_guess: Any) -> Result:
         """Iterate from ``initial_guess`` to a status, then re-simulate and report."""
@@ -449,11 +450,10 @@ class _Solve:
         """Halve the mirrored negative curvature after a step accepted at the trust weight's lower bound (the
         trust region no longer holds the steps back: the mirrored curvature does, and the steps creep); double
         it back, up to 1, after a rejected step."""
-        subproblem = self.subproblem
         if accepted and weight <= self.settings.trust_bounds[0] * (1.0 + 1e-9):
-            subproblem.mirror *= 0.5
+            self.mirror *= 0.5
         elif not accepted:
-            subproblem.mirror = min(1.0, max(2.0 * subproblem.mirror, MIRROR_RESTART))
+            self.mirror = min(1.0, max(2.0 * self.mirror, MIRROR_RESTART))
 
     def contradicted(self, candidate: SubproblemSolution) -> bool:
         """Whether the convex constraints contradict each other or x0: looked for once, when no subproblem has
@@ -485,12 +485,12 @@ class _Solve:
         if not (self._exact_rejected >= EXACT_REJECTIONS
                 and _scaled_max(self.problem, reference.linear.defect) > self.settings.feasibility_tol):
             candidate = self.subproblem.solve(*arguments, virtual=False, time_limit=max(time_left, 0.0),
-                                              curvature=reference.curvature, weights=weights)
+                                              curvature=reference.curvature, weights=weights, mirror=self.mirror)
             if candidate.solved or candidate.status == "time_limit":
                 return candidate, candidate.solved
             spent = candidate.solver_time
         candidate = self.subproblem.solve(*arguments, virtual=True, time_limit=max(time_left - spent, 0.0),
-                                          curvature=reference.curvature, weights=weights)
+                                          curvature=reference.curvature, weights=weights, mirror=self.mirror)
         return replace(candidate, solver_time=candidate.solver_time + spent), False
 
     def predicted(self, reference: _Reference, candidate: SubproblemSolution) -> float:
@@ -510,7 +510,7 @@ class _Solve:
         corrected = self.subproblem.solve(reference.x, reference.w, reference.linear, reference.rows, weight,
                                           virtual=not exact_dynamics, curvature=reference.curvature,
                                           weights=self.penalty.columns(self.problem.N, reference.rows),
-                                          correction=correction, time_limit=max(time_left, 0.0))
+                                          correction=correction, time_limit=max(time_left, 0.0), mirror=self.mirror)
         if not corrected.solved:
             return None
         corrected = replace(corrected, solver_time=corrected.solver_time + candidate.solver_time)

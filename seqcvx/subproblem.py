@@ -165,12 +165,6 @@ class Subproblem:
         on the user's cones (:func:`seqcvx.backends.choose_solver`, the result in ``choice``).
     virtual_weight : float
         Weight λ of the L1 penalty on the virtual control and the buffers.
-
-    Attributes
-    ----------
-    mirror : float
-        How much of a negative reduced-Hessian eigenvalue the Riccati convexification mirrors
-        (``riccati_convexify``'s ``mirror``, 1 at first; the iteration lowers it).
     """
 
     def __init__(self, problem: Problem, model: FlowModel, *, solver: str, virtual_weight: float) -> None:
@@ -181,7 +175,6 @@ class Subproblem:
         self.backend = make_backend(self.choice.name)
         self._spare = self.backend  # the first program solved takes it; the others make their own
         self.virtual_weight = float(virtual_weight)
-        self.mirror = 1.0
         N, n, m = problem.N, problem.n_x, problem.n_u
         columns = self.user.form.columns
         # Column indices of the node variables (cvxpy stores matrices column-major).
@@ -426,7 +419,7 @@ class Subproblem:
                 trust_weight: float, *, virtual: bool = True,
                 weights: tuple[np.ndarray, np.ndarray] | None = None,
                 curvature: Curvature | None = None,
-                correction: tuple[np.ndarray, np.ndarray] | None = None) -> ConicProgram:
+                correction: tuple[np.ndarray, np.ndarray] | None = None, mirror: float = 1.0) -> ConicProgram:
         """Write the linear model, elastic rows and trust region about ``(x, w)`` into the fixed-pattern data.
 
         Parameters
@@ -454,6 +447,9 @@ class Subproblem:
             A second-order correction: what the linearisation missed at a trial step, shapes
             (N, n_x) for the scaled dynamics and (R,) for the elastic rows, added to the linear
             models' constant terms (see :func:`linearisation_error`).
+        mirror : float
+            How much of a negative reduced-Hessian eigenvalue the Riccati convexification mirrors
+            (``riccati_convexify``'s ``mirror``: 1 mirrors it, 0 lifts it to the floor only).
 
         Returns
         -------
@@ -486,7 +482,8 @@ class Subproblem:
                                                                           q_ref])
         if curvature is not None:
             try:
-                blocks, linear_terms = self._curvature_blocks(layout, curvature, A_hat, B_hat, linear, trust_weight)
+                blocks, linear_terms = self._curvature_blocks(layout, curvature, A_hat, B_hat, linear, trust_weight,
+                                                              mirror)
                 riccati = layout.user_blocks is not None
             except _NotConvexifiable:  # the recursion overflowed: clip the blocks instead
                 blocks, linear_terms, riccati = curvature.blocks, np.zeros(curvature.blocks.shape[:2]), False
@@ -507,16 +504,17 @@ class Subproblem:
         return ConicProgram(P=layout.P, q=q, A=layout.A, b=layout.b, cones=layout.cones)
 
     def _curvature_blocks(self, layout: _Layout, curvature: Curvature, A_hat: np.ndarray, B_hat: np.ndarray,
-                          linear: Discretization, trust_weight: float) -> tuple[np.ndarray, np.ndarray]:
+                          linear: Discretization, trust_weight: float,
+                          mirror: float) -> tuple[np.ndarray, np.ndarray]:
         """The curvature blocks and linear terms the program gets: without virtual control and with a
         stage-wise user cost, the exact curvature with the user's cost and the proximal term made convex by
         the Riccati recursion (:func:`~seqcvx.convexify.riccati_convexify`, kept for a second-order
         correction about the same reference); otherwise each block clipped to be convex."""
         if layout.user_blocks is None:
             return curvature.blocks, np.zeros(curvature.blocks.shape[:2])
-        key = (id(curvature), id(linear), id(layout), trust_weight, self.mirror)
+        key = (id(curvature), id(linear), id(layout), trust_weight, mirror)
         if self._riccati is None or self._riccati[0] != key:
-            self._riccati = (key, self._convexify(layout, curvature, A_hat, B_hat, trust_weight))
+            self._riccati = (key, self._convexify(layout, curvature, A_hat, B_hat, trust_weight, mirror))
         convex = self._riccati[1]
         # The linear terms follow the reference's own defects, also in a second-order correction: the corrected
         # program then minimises the first one's convex model (measured better on the test set than recomputing
@@ -528,7 +526,7 @@ class Subproblem:
         return convex.blocks, linear_terms
 
     def _convexify(self, layout: _Layout, curvature: Curvature, A_hat: np.ndarray, B_hat: np.ndarray,
-                   trust_weight: float) -> Convexified:
+                   trust_weight: float, mirror: float) -> Convexified:
         """The exact curvature plus the user's cost and the proximal term, made convex by the Riccati recursion."""
         N, n, n_u = self.problem.N, self.problem.n_x, self.problem.n_u
         G = curvature.raw.copy()
@@ -544,7 +542,7 @@ class Subproblem:
         G[:-1, q, q] += prox  # w ||dq||^2 = sum over the N intervals of (w / N) ||dq||^2
         try:
             with np.errstate(all="ignore"):
-                convex = riccati_convexify(G, A_hat, B_hat, n_u, prox, self.mirror)
+                convex = riccati_convexify(G, A_hat, B_hat, n_u, prox, mirror)
         except (OverflowError, np.linalg.LinAlgError) as exc:
             raise _NotConvexifiable from exc
         if not np.all(np.isfinite(convex.blocks)):
@@ -555,7 +553,7 @@ class Subproblem:
               trust_weight: float, *, virtual: bool = True, time_limit: float = math.inf,
               weights: tuple[np.ndarray, np.ndarray] | None = None,
               curvature: Curvature | None = None,
-              correction: tuple[np.ndarray, np.ndarray] | None = None) -> SubproblemSolution:
+              correction: tuple[np.ndarray, np.ndarray] | None = None, mirror: float = 1.0) -> SubproblemSolution:
         """Solve the subproblem about the reference ``(x, w)``.
 
         Parameters
@@ -581,6 +579,8 @@ class Subproblem:
             The second-order model about the reference.
         correction : (ndarray, ndarray), optional
             A second-order correction of the linear models (see :meth:`program`).
+        mirror : float
+            The mirrored fraction of negative curvature (see :meth:`program`).
 
         Returns
         -------
@@ -592,7 +592,7 @@ class Subproblem:
         defect = float(np.max(np.abs(linear.defect / model.x_scale)))
         accuracy = float(np.clip(0.01 * defect, 1e-8, 1e-4))
         program = self.program(x, w, linear, rows, trust_weight, virtual=virtual, weights=weights,
-                               curvature=curvature, correction=correction)
+                               curvature=curvature, correction=correction, mirror=mirror)
         key = self._key(virtual, rows, curvature)
         if key not in self._backends:
             spare, self._spare = self._spare, None
