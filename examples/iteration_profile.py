@@ -47,7 +47,7 @@ SECTIONS = (
     (scvx, "check_at_points", "one-off: derivative check", True),
     (scvx, "simulate", "one-off: final re-simulation", True),
 )
-ONE_OFF = "one-off"
+ONE_OFFS = {section for *_, section, one_off in SECTIONS if one_off}
 
 
 class Profiler:
@@ -111,10 +111,10 @@ def table(kind: str, N: int, sections: list[tuple[str, float]], wall: float, ite
     lines = [f"{kind}, N = {N}: {iterations} iterations, {wall:.1f} ms a solve (mean)", "",
              "| section | ms per solve | ms per iteration | share |", "|---|---|---|---|"]
     for section, ms in sections:
-        per_iteration = "-" if section.startswith(ONE_OFF) else f"{ms / iterations:.2f}"
+        per_iteration = "-" if section in ONE_OFFS else f"{ms / iterations:.2f}"
         lines.append(f"| {section} | {ms:.2f} | {per_iteration} | {100.0 * ms / wall:.1f} % |")
     times = dict(sections)
-    one_offs = sum(ms for section, ms in sections if section.startswith(ONE_OFF))
+    one_offs = sum(ms for section, ms in sections if section in ONE_OFFS)
     outside = (wall - times.get("convex solver", 0.0) - one_offs) / iterations
     lines += ["", f"outside the convex solver: {outside:.2f} ms per iteration (one-offs {one_offs:.1f} ms a solve)"]
     return "\n".join(lines)

@@ -408,12 +408,9 @@ class Problem:
             return tuple(complex_step_jacobians(
                 lambda *z: self.f(*z[:2], *z[2:], checked=checked), arguments, label="dynamics",
                 output_names=[f"state {j} ({name!r})" for j, name in enumerate(self.state_names)], checked=checked))
-        values = self.jacobians(*arguments)
         names = ("A", "B", "C")[: len(arguments)]
-        if not checked:
-            return _as_float_arrays(values, "jacobians", names)
         shapes = [(x.shape[0], self.n_x, a.shape[1]) for a in arguments]
-        return _checked_jacobians(values, "jacobians", names, shapes)
+        return _checked_jacobians(self.jacobians(*arguments), "jacobians", names, shapes, checked)
 
     def f_and_jac(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *,
                   checked: bool = True) -> tuple[np.ndarray, ...]:
@@ -441,12 +438,9 @@ class Problem:
         C : ndarray, shape (K, n_x, n_p)
             Returned only when the problem has parameters.
         """
-        if checked:
-            return (self.f(x, u, p), *self.jac(x, u, p))
+        if checked or self.jacobians is not None:
+            return (self.f(x, u, p, checked=checked), *self.jac(x, u, p, checked=checked))
         arguments = self._arguments(x, u, p)
-        if self.jacobians is not None:  # the user's functions as they are: the caller checks what it computes
-            return (np.asarray(self.dynamics(*arguments)),
-                    *_as_float_arrays(self.jacobians(*arguments), "jacobians", ("A", "B", "C")[: len(arguments)]))
         value, jacobians = complex_step_value_and_jacobians(
             lambda *z: self.f(*z[:2], *z[2:], checked=False), arguments, label="dynamics",
             output_names=self.state_names, checked=False)
@@ -505,11 +499,8 @@ class Problem:
                 output_names=[f"constraint {j} ({name!r})" for j, name in enumerate(self.path_names)],
                 checked=checked))
         names = ("G_x", "G_u", "G_p")[: len(arguments)]
-        values = self.path_jacobians(*arguments)
-        if not checked:
-            return _as_float_arrays(values, "path_jacobians", names)
         shapes = [(x.shape[0], self.n_g, a.shape[1]) for a in arguments]
-        return _checked_jacobians(values, "path_jacobians", names, shapes)
+        return _checked_jacobians(self.path_jacobians(*arguments), "path_jacobians", names, shapes, checked)
 
     # -- checks at construction --------------------------------------------------------------
 
@@ -626,18 +617,15 @@ def _middle(limits: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     return np.where(np.isfinite(low) & np.isfinite(high), 0.5 * (low + high), 0.0)
 
 
-def _as_float_arrays(values: Any, label: str, names: Sequence[str]) -> tuple[np.ndarray, ...]:
-    """The user's Jacobians as float arrays (``names``: those expected, for the message)."""
+def _checked_jacobians(values: Any, label: str, names: Sequence[str], shapes: Sequence[tuple[int, ...]],
+                       checked: bool) -> tuple[np.ndarray, ...]:
+    """The user's Jacobians as float arrays, their count, shapes and finiteness checked when ``checked``."""
     try:
-        return tuple(np.asarray(m, dtype=float) for m in values)
+        matrices = tuple(np.asarray(m, dtype=float) for m in values)
     except TypeError:
         raise DynamicsError(f"'{label}' must return a tuple ({', '.join(names)}).") from None
-
-
-def _checked_jacobians(values: Any, label: str, names: Sequence[str],
-                       shapes: Sequence[tuple[int, ...]]) -> tuple[np.ndarray, ...]:
-    """The user's Jacobians as float arrays, their count, shapes and finiteness checked."""
-    matrices = _as_float_arrays(values, label, names)
+    if not checked:
+        return matrices
     if len(matrices) != len(names):
         raise DynamicsError(f"'{label}' returned {len(matrices)} arrays; expected {len(names)}: "
                             f"({', '.join(names)}).")
