@@ -40,7 +40,7 @@ from pathlib import Path
 import numpy as np
 
 import seqcvx
-from seqcvx import subproblem
+from seqcvx.iteration import subproblem
 from seqcvx.backends import BackendSolution, ConicProgram, make_backend
 
 #: The native back-ends compared, PIQP first (the ratios are to it).

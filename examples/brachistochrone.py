@@ -31,7 +31,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 import seqcvx  # noqa: E402
 from seqcvx.models import brachistochrone_time, brachistochrone_trajectory, straight_line_time  # noqa: E402
-from seqcvx.plots import plot_result  # noqa: E402
+from seqcvx.results.plots import plot_result  # noqa: E402
 
 GRAVITY = 9.81  # [m/s^2]
 ORDER_CONSTANT = 0.5  # allowed t_f / T* - 1 is ORDER_CONSTANT / N^2

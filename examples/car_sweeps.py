@@ -32,7 +32,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 
 import seqcvx  # noqa: E402
-from seqcvx.sweep_table import ERROR, LOST, SweepTable  # noqa: E402
+from seqcvx.sweeps.table import ERROR, LOST, SweepTable  # noqa: E402
 
 ENERGY = "energy e(T) [kJ]"
 

@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 
 import seqcvx  # noqa: E402
 from seqcvx.models import double_integrator_control, double_integrator_energy  # noqa: E402
-from seqcvx.plots import plot_result  # noqa: E402
+from seqcvx.results.plots import plot_result  # noqa: E402
 
 ENERGY_RTOL = 1e-8  # relative, against the exact discrete optimum
 ARRIVAL_RTOL = 1e-8  # of the distance: final position and final speed x duration

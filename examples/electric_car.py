@@ -26,9 +26,9 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 
 import seqcvx  # noqa: E402
-from seqcvx.cli import car_summary  # noqa: E402
+from seqcvx.cli.main import car_summary  # noqa: E402
 from seqcvx.models import SEED_PANELS, electric_car, seed_pulse  # noqa: E402
-from seqcvx.plots import plot_convergence, plot_panels  # noqa: E402
+from seqcvx.results.plots import plot_convergence, plot_panels  # noqa: E402
 
 DISTANCE = 100.0  # [m]
 DURATION = 10.0  # [s]

@@ -28,7 +28,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import references  # noqa: E402
 
 import seqcvx  # noqa: E402
-from seqcvx import discretize, scvx, subproblem, user_program  # noqa: E402
+from seqcvx.iteration import solve as scvx  # noqa: E402
+from seqcvx.iteration import subproblem, user_program  # noqa: E402
+from seqcvx.transcription import discretize  # noqa: E402
 from seqcvx.backends import clarabel_backend, osqp_backend, piqp_backend  # noqa: E402
 
 #: (object, attribute, section, one-off): the functions timed.  A one-off's time includes what it calls.

@@ -5,7 +5,7 @@
     :func:`shooting_nlp.solve_shooting` from a :class:`shooting_nlp.ShootingProblem`
     (:func:`reference_problem` gives the one of each kind).  The one-interval
     flow is ONE CasADi function made of exactly the scheme of
-    :func:`seqcvx.discretize.flow`: ``substeps`` classical RK4 steps of length
+    :func:`seqcvx.transcription.discretize.flow`: ``substeps`` classical RK4 steps of length
     ``T / N / substeps`` under a zero-order-hold control, with the final time
     ``T`` and static parameters ``p`` as inputs (decision variables where the
     problem leaves them free).  State bounds hold at the nodes (and, for
@@ -498,7 +498,7 @@ def reference_problem(problem_kind: str, N: int, **kw: Any) -> ShootingProblem:
 def casadi_flow(problem: seqcvx.Problem, problem_kind: str, **kw: Any):
     """ONE CasADi function ``F(x, u) -> x_next``: ``problem.substeps`` RK4 steps over ``problem.dt``.
 
-    Exactly the scheme of :func:`seqcvx.discretize.flow` (same step length, same stages): the flow of
+    Exactly the scheme of :func:`seqcvx.transcription.discretize.flow` (same step length, same stages): the flow of
     :func:`shooting_nlp.shooting_flow` at the problem's horizon (fixed-horizon kinds without parameters).
 
     Parameters

@@ -244,7 +244,7 @@ class ShootingSolution:
 def shooting_flow(spec: ShootingProblem, *, inner: bool = False) -> ca.Function:
     """ONE CasADi SX function ``F(x, u, p, T) -> x_next``: ``substeps`` RK4 steps of length ``T / N / substeps``.
 
-    Exactly the scheme of :func:`seqcvx.discretize.flow` (same step length, same stages).
+    Exactly the scheme of :func:`seqcvx.transcription.discretize.flow` (same step length, same stages).
 
     Parameters
     ----------

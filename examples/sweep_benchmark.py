@@ -6,7 +6,7 @@ Usage::
     python examples/sweep_benchmark.py [--points 32] [--nodes 100] [--workers 2] [--repeat 3] [--no-dask]
 
 The sweep: the electric car at ``--nodes`` intervals over ``--points`` trip times from 6 to
-20 s (the shortest ones infeasible), warm-started, in runs of ``seqcvx.sweeps.DEFAULT_RUN_LENGTH``.
+20 s (the shortest ones infeasible), warm-started, in runs of ``seqcvx.sweeps.sweep.DEFAULT_RUN_LENGTH``.
 Each repeat runs it serially (in a fresh process, away from the threads of the Dask scheduler
 that this one hosts), on ``--workers`` local processes and on a Dask ``LocalCluster`` of as
 many worker processes (one thread each; the cluster is started, and its workers import seqcvx,
@@ -40,7 +40,7 @@ import sys
 import numpy as np
 
 import seqcvx
-from seqcvx.sweep_table import ERROR, LOST, SweepTable
+from seqcvx.sweeps.table import ERROR, LOST, SweepTable
 
 TARGETS = {"local": 1.8, "dask": 1.7, "dask_overhead_ms": 50.0}
 
@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
 
         cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
-        client.run(importlib.import_module, "seqcvx.sweeps")  # on every worker, before the timing
+        client.run(importlib.import_module, "seqcvx.sweeps.sweep")  # on every worker, before the timing
         executors["dask"] = client
         # With the client's threads running, local workers start from a forkserver that imports seqcvx
         # once (forking a threaded process is unsafe): start it before the timing too.

@@ -41,7 +41,7 @@ import references  # noqa: E402
 
 import seqcvx  # noqa: E402
 from seqcvx.models import KEEP_OUT_ZONES, elastica_effort, unicycle_keep_out  # noqa: E402
-from seqcvx.plots import plot_path  # noqa: E402
+from seqcvx.results.plots import plot_path  # noqa: E402
 
 GOAL = (10.0, 0.0)  # [m]
 ARRIVAL_TOL = 1e-5  # [m]

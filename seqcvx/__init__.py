@@ -1,15 +1,15 @@
 """seqcvx: nonlinear optimal control by successive convexification, verified by re-simulation."""
 
-from .derivative_check import check_derivatives
 from .errors import ConstraintError, DynamicsError, ProblemDefinitionError, SolverUnavailableError
+from .iteration.derivative_check import check_derivatives
+from .iteration.solve import solve
 from .models import brachistochrone, double_integrator, electric_car, seed_pulse, van_der_pol
-from .problem import Problem
-from .result import Iterate, Result, Status
-from .result_file import load_result
-from .scvx import solve
-from .simulate import Simulation, simulate
-from .sweep_table import SweepRow, SweepTable
-from .sweeps import sweep
+from .problem.problem import Problem
+from .results.result import Iterate, Result, Status
+from .results.result_file import load_result
+from .sweeps.sweep import sweep
+from .sweeps.table import SweepRow, SweepTable
+from .transcription.simulate import Simulation, simulate
 
 __all__ = [
     "Problem", "solve", "simulate", "check_derivatives", "Result", "Status", "Iterate", "Simulation", "load_result",

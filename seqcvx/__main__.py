@@ -1,8 +1,8 @@
-"""``python -m seqcvx``: the command line of :mod:`seqcvx.cli`."""
+"""``python -m seqcvx``: the command line of :mod:`seqcvx.cli.main`."""
 
 import sys
 
-from .cli import main
+from .cli.main import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from sweep_builds import CAR, DURATIONS
 
-from seqcvx.sweeps import sweep
+from seqcvx.sweeps.sweep import sweep
 
 
 @pytest.fixture(scope="session")

@@ -10,10 +10,10 @@ import pytest
 
 import seqcvx
 from seqcvx.backends import available_solvers
-from seqcvx.discretize import discretize, rollout
-from seqcvx.flow_model import FlowModel
+from seqcvx.iteration.subproblem import Subproblem
 from seqcvx.models import unicycle_keep_out
-from seqcvx.subproblem import Subproblem
+from seqcvx.transcription.discretize import discretize, rollout
+from seqcvx.transcription.flow_model import FlowModel
 
 WEIGHT, LAMBDA = 40.0, 300.0
 NATIVE = ("piqp", "clarabel", "osqp")

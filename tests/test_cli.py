@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.cli import main
+from seqcvx.cli.main import main
 from seqcvx.models.car import PARAMETER_UNITS, CarParameters
 
 N = 40

@@ -91,8 +91,8 @@ def test_casadi_flow_is_seqcvx_flow():
     """The CasADi one-interval function is the library's RK4 flow, bit for bit up to rounding."""
     import numpy as np
 
-    from seqcvx.discretize import flow
-    from seqcvx.flow_model import FlowModel
+    from seqcvx.transcription.discretize import flow
+    from seqcvx.transcription.flow_model import FlowModel
 
     references = _load("references")
     for kind in references.PROBLEMS:

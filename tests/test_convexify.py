@@ -1,4 +1,4 @@
-"""The Riccati convexification (``seqcvx.convexify``): an equal convex form of a stage-wise quadratic on the
+"""The Riccati convexification (``seqcvx.iteration.convexify``): an equal convex form of a stage-wise quadratic on the
 linearised dynamics from the fixed initial state (δx_0 = 0: the cost-to-go taken out of block 0 is P_0's), its
 linear terms for constant terms d, and the lift of a stage with negative curvature."""
 
@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from seqcvx.convexify import riccati_convexify
+from seqcvx.iteration.convexify import riccati_convexify
 
 N, n, n_u = 6, 3, 2
 
@@ -98,7 +98,7 @@ def test_the_users_quadratic_is_placed_in_the_first_block_holding_both_columns()
     """Subproblem._user_blocks: (block, row in block, column in block, value) per entry, or None for a coupling."""
     import scipy.sparse as sp
 
-    from seqcvx.subproblem import Subproblem
+    from seqcvx.iteration.subproblem import Subproblem
 
     # Three blocks over (x_k, u_k, q): x at columns 0..2, u at 3..4 (block 2 holds u_1 again), q at column 5.
     block_cols = np.array([[0, 3, 5], [1, 4, 5], [2, 4, 5]])

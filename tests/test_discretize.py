@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.discretize import discretize, flow
-from seqcvx.flow_model import FlowModel
+from seqcvx.transcription.discretize import discretize, flow
+from seqcvx.transcription.flow_model import FlowModel
 
 OMEGA, DT = 2.0, 0.1
 

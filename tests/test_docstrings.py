@@ -273,8 +273,8 @@ PUBLIC = _public_names()
 
 def test_public_names_are_found():
     """The walk reaches the package, the models subpackage and the names re-exported by seqcvx."""
-    assert {"seqcvx", "seqcvx.models", "seqcvx.models.car", "seqcvx.problem.Problem.f",
-            "seqcvx.scvx.solve", "seqcvx.result.Status.message"} <= set(PUBLIC)
+    assert {"seqcvx", "seqcvx.models", "seqcvx.models.car", "seqcvx.problem.problem.Problem.f",
+            "seqcvx.iteration.solve.solve", "seqcvx.results.result.Status.message"} <= set(PUBLIC)
     objects = [obj for obj in PUBLIC.values() if not isinstance(obj, _Constant)]
     assert all(any(getattr(seqcvx, name) is obj for obj in objects) for name in seqcvx.__all__)
 

@@ -16,7 +16,7 @@ import pytest
 
 import seqcvx
 from seqcvx.models import min_time_double_integrator, minimum_time
-from seqcvx.result_json import result_to_dict
+from seqcvx.results.result_json import result_to_dict
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 if str(EXAMPLES) not in sys.path:

@@ -1,4 +1,4 @@
-"""Initial guesses (:mod:`seqcvx.guess`): a dict with states, controls, final time and parameters, a previous
+"""Initial guesses (:mod:`seqcvx.iteration.guess`): a dict with states, controls, final time and parameters, a previous
 Result as a warm start, and the named errors for a guess that does not fit, raised before anything is simulated."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.guess import GUESS_KEYS
+from seqcvx.iteration.guess import GUESS_KEYS
 from seqcvx.models import min_time_double_integrator
 
 BOUNDS = (5.0, 20.0)

@@ -11,13 +11,13 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.convex_feasibility import contradiction
-from seqcvx.failure import WINDOW, persistent_infeasibility, unmoved_controls
+from seqcvx.iteration.convex_feasibility import contradiction
+from seqcvx.iteration.failure import WINDOW, persistent_infeasibility, unmoved_controls
+from seqcvx.iteration.penalty import Penalty
+from seqcvx.iteration.user_program import UserProgram
 from seqcvx.models import arch_guess, elastica_effort, unicycle_keep_out
 from seqcvx.models.car import CarParameters
-from seqcvx.penalty import Penalty
-from seqcvx.result import Iterate
-from seqcvx.user_program import UserProgram
+from seqcvx.results.result import Iterate
 
 Status = seqcvx.Status
 

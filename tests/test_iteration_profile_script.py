@@ -4,7 +4,7 @@ import importlib.util
 import re
 from pathlib import Path
 
-import seqcvx.discretize
+import seqcvx.transcription.discretize
 
 SCRIPT = Path(__file__).resolve().parents[1] / "examples" / "iteration_profile.py"
 
@@ -18,9 +18,9 @@ def _module():
 
 def test_the_sections_cover_the_solve_and_the_patches_are_undone(tmp_path):
     module = _module()
-    original = seqcvx.discretize._linearise
+    original = seqcvx.transcription.discretize._linearise
     sections, wall, iterations = module.profile("car", 20, repeat=2)
-    assert seqcvx.discretize._linearise is original
+    assert seqcvx.transcription.discretize._linearise is original
     times = dict(sections)
     assert iterations >= 3 and wall > 0
     assert abs(sum(times.values()) - wall) < 1e-6 * wall

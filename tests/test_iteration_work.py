@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 import seqcvx
-import seqcvx.scvx as scvx
+import seqcvx.iteration.solve as scvx
+from seqcvx.iteration.subproblem import Subproblem
 from seqcvx.models import brachistochrone, unicycle_keep_out
-from seqcvx.subproblem import Subproblem
 
 
 @pytest.mark.parametrize("kind", ["car", "keep_out"])

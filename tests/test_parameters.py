@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.result_json import result_to_dict
+from seqcvx.results.result_json import result_to_dict
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 if str(EXAMPLES) not in sys.path:

@@ -2,8 +2,8 @@
 
 import numpy as np
 
-from seqcvx.path import ElasticRows
-from seqcvx.penalty import Penalty
+from seqcvx.iteration.penalty import Penalty
+from seqcvx.transcription.path import ElasticRows
 
 
 def _rows(names: list[int]) -> ElasticRows:

@@ -1,4 +1,4 @@
-"""Figures of :mod:`seqcvx.plots` (what is drawn, not how it looks) and the electric-car example."""
+"""Figures of :mod:`seqcvx.results.plots` (what is drawn, not how it looks) and the electric-car example."""
 
 from __future__ import annotations
 
@@ -20,10 +20,10 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 import seqcvx  # noqa: E402
-import seqcvx.plots  # noqa: E402
-from seqcvx.cli import car_summary  # noqa: E402
+import seqcvx.results.plots  # noqa: E402
+from seqcvx.cli.main import car_summary  # noqa: E402
 from seqcvx.models import SEED_PANELS  # noqa: E402
-from seqcvx.plots import plot_convergence, plot_panels, plot_path  # noqa: E402
+from seqcvx.results.plots import plot_convergence, plot_panels, plot_path  # noqa: E402
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "electric_car.py"
 
@@ -398,7 +398,7 @@ def test_plots_does_not_import_result():
     """result.py imports plots (for Result.plot and Result.plot_path), so plots must not import result."""
     import ast
 
-    tree = ast.parse(Path(seqcvx.plots.__file__).read_text(encoding="utf-8"))
+    tree = ast.parse(Path(seqcvx.results.plots.__file__).read_text(encoding="utf-8"))
     imported = {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
     imported |= {alias.name for node in ast.walk(tree) if isinstance(node, ast.Import) for alias in node.names}
-    assert not {"result", "seqcvx.result"} & imported, imported
+    assert not {"result", "seqcvx.results.result"} & imported, imported

@@ -31,8 +31,6 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.discretize import flow
-from seqcvx.flow_model import FlowModel
 from seqcvx.models import (
     CATALYST_MIXING_VALUE,
     GODDARD_ALTITUDE,
@@ -40,6 +38,8 @@ from seqcvx.models import (
     ROBOT_ARM_TIME,
     elastica_effort,
 )
+from seqcvx.transcription.discretize import flow
+from seqcvx.transcription.flow_model import FlowModel
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 if str(EXAMPLES) not in sys.path:

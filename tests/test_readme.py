@@ -21,7 +21,7 @@ matplotlib.use("Agg")
 import pytest  # noqa: E402
 
 import seqcvx  # noqa: E402
-from seqcvx.cli import build_parser  # noqa: E402
+from seqcvx.cli.main import build_parser  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text(encoding="utf-8")

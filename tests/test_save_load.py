@@ -16,11 +16,11 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 import seqcvx  # noqa: E402
-from seqcvx.archive import read_archive, write_archive  # noqa: E402
-from seqcvx.plots import plot_convergence  # noqa: E402
-from seqcvx.result_file import RESULT_TYPES  # noqa: E402
-from seqcvx.result_json import result_to_dict  # noqa: E402
-from seqcvx.saved_problem import SavedProblem  # noqa: E402
+from seqcvx.results.archive import read_archive, write_archive  # noqa: E402
+from seqcvx.results.plots import plot_convergence  # noqa: E402
+from seqcvx.results.result_file import RESULT_TYPES  # noqa: E402
+from seqcvx.results.result_json import result_to_dict  # noqa: E402
+from seqcvx.results.saved_problem import SavedProblem  # noqa: E402
 
 
 def assert_same(saved, loaded, where="result"):

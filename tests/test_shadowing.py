@@ -40,7 +40,7 @@ def bare(tmp_path):
 
 
 def test_the_check_prints_the_installed_package_from_an_empty_directory(installed):
-    assert installed.name == "__init__.py" and (installed.parent / "problem.py").is_file()
+    assert installed.name == "__init__.py" and (installed.parent / "problem" / "problem.py").is_file()
 
 
 def test_a_bare_folder_hides_an_editable_install_only(bare, installed, editable):

@@ -1,4 +1,4 @@
-"""Batched forward simulation (:mod:`seqcvx.shooting`) against stepping the intervals in turn."""
+"""Batched forward simulation (:mod:`seqcvx.transcription.shooting`) against stepping the intervals in turn."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.discretize import rollout
-from seqcvx.flow_model import FlowModel
-from seqcvx.shooting import propagate, shooting_simulation, transcription_rollout
+from seqcvx.transcription.discretize import rollout
+from seqcvx.transcription.flow_model import FlowModel
+from seqcvx.transcription.shooting import propagate, shooting_simulation, transcription_rollout
 
 
 def test_propagate_matches_the_loop():

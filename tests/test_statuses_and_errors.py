@@ -64,10 +64,10 @@ def test_the_time_limit_ends_the_solve_and_is_reported():
 @pytest.mark.parametrize("solver", ["piqp", "clarabel", "osqp"])
 def test_a_back_end_stops_at_its_time_limit(solver):
     from seqcvx.backends import make_backend
-    from seqcvx.discretize import discretize
-    from seqcvx.flow_model import FlowModel
-    from seqcvx.shooting import node_states
-    from seqcvx.subproblem import Subproblem
+    from seqcvx.iteration.subproblem import Subproblem
+    from seqcvx.transcription.discretize import discretize
+    from seqcvx.transcription.flow_model import FlowModel
+    from seqcvx.transcription.shooting import node_states
 
     problem = seqcvx.electric_car(1000)
     u = problem.default_controls()
@@ -87,7 +87,7 @@ def test_the_convex_solver_is_given_the_time_left(monkeypatch):
             limits.append(options["time_limit"])
             return self.inner.solve(program, **options)
 
-    from seqcvx import subproblem
+    from seqcvx.iteration import subproblem
     from seqcvx.backends import make_backend
 
     monkeypatch.setattr(subproblem, "make_backend", lambda name: Spy(make_backend(name), set()))
@@ -170,7 +170,7 @@ class _Crashing:
 
 
 def _crash_on(monkeypatch, calls):
-    from seqcvx import subproblem
+    from seqcvx.iteration import subproblem
     from seqcvx.backends import make_backend
 
     monkeypatch.setattr(_Crashing, "calls", 0)
@@ -243,7 +243,7 @@ class _Refusing(_Crashing):
 
 @pytest.mark.parametrize("status", ["unbounded", "max_iterations", "numerical_error"])
 def test_a_subproblem_the_solver_cannot_solve_is_retried_with_a_tighter_trust_region(monkeypatch, status):
-    from seqcvx import subproblem
+    from seqcvx.iteration import subproblem
     from seqcvx.backends import BackendSolution, make_backend
 
     iteration = [1]

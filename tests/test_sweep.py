@@ -19,8 +19,8 @@ from sweep_builds import CAR, DURATIONS, N
 
 import seqcvx
 from seqcvx.models import double_integrator_energy
-from seqcvx.sweep_table import ERROR, LOST, OUTCOME_COLUMNS, TIMING_COLUMNS
-from seqcvx.sweeps import sweep
+from seqcvx.sweeps.sweep import sweep
+from seqcvx.sweeps.table import ERROR, LOST, OUTCOME_COLUMNS, TIMING_COLUMNS
 
 
 def test_the_rows_are_the_points_in_grid_order_with_their_statuses(serial_car):
@@ -72,7 +72,7 @@ def test_a_free_final_time_is_warm_started_too():
         # To the subproblems' accuracy (1e-8, like the default cost_tol): the optimum itself is exact.
         assert row.final_time == pytest.approx(2.0 * math.sqrt(row.point["distance"]), rel=1e-7)
     assert [row.warm_start_from for row in warm] == [None, 0, 1, 2]
-    guess = seqcvx.sweeps.warm_start_guess(warm[0].result, sweep_builds.least_time(distance=5.0))
+    guess = seqcvx.sweeps.sweep.warm_start_guess(warm[0].result, sweep_builds.least_time(distance=5.0))
     assert set(guess) == {"u", "final_time"} and guess["final_time"] == warm[0].final_time
     assert all(w.iterations < c.iterations for w, c in zip(warm.rows[1:], cold.rows[1:], strict=True))
     assert warm.total_iterations < cold.total_iterations
@@ -253,7 +253,7 @@ def test_a_lambda_build_runs_serially():
 
 def test_worker_processes_run_their_numerical_libraries_on_one_thread():
     """Two workers each running OpenBLAS on every core oversubscribe the machine (measured 1.3x slower)."""
-    from seqcvx.executors import WORKER_THREADS, LocalProcesses
+    from seqcvx.sweeps.executors import WORKER_THREADS, LocalProcesses
 
     results = dict(LocalProcesses(2).run([(sweep_builds.blas_threads, ()), (sweep_builds.blas_threads, ())]))
     assert [results[0], results[1]] == [[WORKER_THREADS], [WORKER_THREADS]] and WORKER_THREADS == 1

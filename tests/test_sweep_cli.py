@@ -8,7 +8,7 @@ import functools
 import pytest
 
 import seqcvx
-from seqcvx.cli import main
+from seqcvx.cli.main import main
 
 N = 30
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -89,7 +89,7 @@ def test_help_gives_the_library_defaults(capsys):
            "start:stop:count" in out
     assert "--M VALUES mass [kg] (default: 250)" in out
     assert f"--run-length K most points per run of neighbours, one task of a worker (default: " \
-           f"{seqcvx.sweeps.DEFAULT_RUN_LENGTH})" in out
+           f"{seqcvx.sweeps.sweep.DEFAULT_RUN_LENGTH})" in out
     assert "--nodes N number of ZOH intervals (default: 100)" in out
 
 

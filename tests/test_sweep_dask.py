@@ -8,8 +8,8 @@ import math
 
 import pytest
 
-from seqcvx.sweep_table import LOST
-from seqcvx.sweeps import sweep
+from seqcvx.sweeps.sweep import sweep
+from seqcvx.sweeps.table import LOST
 
 distributed = pytest.importorskip("distributed")
 import dask  # noqa: E402

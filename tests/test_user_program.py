@@ -7,7 +7,7 @@ import cvxpy as cp
 import numpy as np
 
 import seqcvx
-from seqcvx.user_program import UserProgram
+from seqcvx.iteration.user_program import UserProgram
 
 N = 4
 

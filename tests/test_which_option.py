@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx import scvx
+from seqcvx.iteration import solve as scvx
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
 SECTION = README.split("## Which option do I change?", 1)[1].split("\n## ", 1)[0]
@@ -89,7 +89,7 @@ def test_contradictory_constraints_are_named_whichever_the_solver(solver):
 def test_a_failing_solver_is_replaced_by_the_other(monkeypatch):
     """Clarabel made to report a numerical error on every subproblem: SUBPROBLEM_FAILED naming it;
     OSQP then solves the same car to the optimum."""
-    from seqcvx import subproblem
+    from seqcvx.iteration import subproblem
     from seqcvx.backends import BackendSolution, make_backend
 
     class Failing:

@@ -7,7 +7,7 @@ control ``theta``: the path angle from the downward vertical [rad].  In physical
 
 **Free final time.**  The horizon is the pair ``(0.1 t_line, 10 t_line)`` (``t_line`` the
 descent time along the straight chord), so the final time ``T`` is a decision variable
-(time dilation on the normalised grid, see :mod:`seqcvx.flow_model`) and the objective is
+(time dilation on the normalised grid, see :mod:`seqcvx.transcription.flow_model`) and the objective is
 ``T`` itself, in seconds: ``Result.final_time`` is the descent time and ``Result.t`` the
 physical node times.  The initial guess is the straight chord (constant ``theta``) with its
 own descent time ``t_line``, which reaches the end point exactly.
@@ -31,7 +31,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..errors import ProblemDefinitionError
-from ..problem import Problem
+from ..problem.problem import Problem
 from .double_integrator import _positive
 
 __all__ = ["brachistochrone", "brachistochrone_time", "brachistochrone_trajectory", "straight_line_time"]

@@ -13,11 +13,11 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from ..errors import ProblemDefinitionError
-from ..problem import Problem
+from ..problem.problem import Problem
 
 __all__ = ["CarParameters", "PARAMETER_UNITS", "SEED_PANELS", "electric_car", "seed_pulse"]
 
-#: The seed document's figure layout: p; i and omega; x; e (for :func:`seqcvx.plots.plot_panels`).
+#: The seed document's figure layout: p; i and omega; x; e (for :func:`seqcvx.results.plots.plot_panels`).
 SEED_PANELS: tuple[tuple[str, ...], ...] = (("p",), ("i", "omega"), ("x",), ("e",))
 
 #: Unit and meaning of every car parameter.

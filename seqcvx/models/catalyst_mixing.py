@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..problem import Problem
+from ..problem.problem import Problem
 
 __all__ = ["CATALYST_MIXING_VALUE", "catalyst_mixing"]
 

@@ -26,7 +26,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..errors import ProblemDefinitionError
-from ..problem import Problem
+from ..problem.problem import Problem
 from .oscillator import _finite
 
 __all__ = ["double_integrator", "double_integrator_energy", "double_integrator_control", "min_time_double_integrator",

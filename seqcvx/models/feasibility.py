@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..problem import Problem
+from ..problem.problem import Problem
 from .double_integrator import _dynamics as _double_integrator
 from .double_integrator import _intervals, _jacobians, _positive
 

@@ -29,8 +29,8 @@ import math
 
 import numpy as np
 
-from ..problem import Problem
-from ..validation import count
+from ..problem.problem import Problem
+from ..problem.validation import count
 
 __all__ = ["GODDARD_ALTITUDE", "goddard_rocket", "goddard_guess"]
 

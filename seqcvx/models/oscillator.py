@@ -20,7 +20,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..errors import ProblemDefinitionError
-from ..problem import Problem
+from ..problem.problem import Problem
 
 __all__ = ["van_der_pol"]
 

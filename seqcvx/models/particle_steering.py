@@ -24,7 +24,7 @@ import math
 
 import numpy as np
 
-from ..problem import Problem
+from ..problem.problem import Problem
 
 __all__ = ["PARTICLE_STEERING_TIME", "particle_steering"]
 

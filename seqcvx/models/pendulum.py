@@ -23,8 +23,8 @@ import math
 import cvxpy as cp
 import numpy as np
 
-from ..problem import Problem
-from ..validation import count
+from ..problem.problem import Problem
+from ..problem.validation import count
 from .double_integrator import _positive
 
 __all__ = ["pendulum_swing_up", "pendulum_substeps"]

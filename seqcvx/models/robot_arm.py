@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from ..problem import Problem
+from ..problem.problem import Problem
 
 __all__ = ["ROBOT_ARM_TIME", "robot_arm"]
 

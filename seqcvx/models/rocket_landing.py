@@ -31,8 +31,8 @@ import math
 import cvxpy as cp
 import numpy as np
 
-from ..problem import Problem
-from ..validation import count
+from ..problem.problem import Problem
+from ..problem.validation import count
 
 __all__ = ["ROCKET", "rocket_landing"]
 

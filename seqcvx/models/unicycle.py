@@ -37,8 +37,8 @@ from scipy.optimize import brentq
 from scipy.special import ellipe, ellipk
 
 from ..errors import ProblemDefinitionError
-from ..problem import Problem
-from ..validation import count
+from ..problem.problem import Problem
+from ..problem.validation import count
 from .double_integrator import _positive
 
 __all__ = ["obstacle_free_unicycle", "unicycle_keep_out", "KEEP_OUT_ZONES", "arch_guess", "elastica_effort"]

@@ -1,0 +1,160 @@
+"""The second-order model: the curvature of the Lagrangian of the transcription, block by block, made convex.
+
+The transcription's Lagrangian (scaled units, multipliers ``λ_k`` of the dynamics
+``Φ̂_k(x̂_k, ŵ_k) − x̂_{k+1} = 0`` and ``μ_r >= 0`` of the nonconvex rows ``c_r <= 0``)
+
+    L = J + Σ_k λ_kᵀ (Φ̂_k − x̂_{k+1}) + Σ_r μ_r c_r
+
+has, beyond the objective's own (exact, in the user's convex program), a curvature made of
+one block per node: block ``k < N`` over ``(x̂_k, ŵ_k)`` (the flow of interval ``k`` and the
+rows at node ``k`` and inside interval ``k``), block ``N`` over ``(x̂_N, ŵ_{N−1})`` (the rows at
+the last node).  Each block's gradient is what the linearisation already computes
+(``Ŝ_kᵀ λ_k + Σ_r μ_r ∇c_r``); its Hessian is obtained by forward differences of that gradient,
+moving every node and every interval along the same scaled direction at once (the blocks are
+independent, so ``n_x + n_w`` linearisations, made in one batch, give all of them).  Each block is then made
+positive semidefinite by clipping its negative eigenvalues, so the subproblem stays convex:
+``½ Δẑ_bᵀ H_b Δẑ_b`` summed over the blocks is the sequential-quadratic-programming term that
+turns the linear convergence of the proximal iteration into a superlinear one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..transcription.discretize import Discretization
+from ..transcription.flow_model import FlowModel
+from ..transcription.path import ElasticRows
+
+__all__ = ["Curvature", "block_gradients", "block_steps", "lagrangian_curvature", "FD_STEP"]
+
+#: Forward-difference step of the curvature, in scaled units.
+FD_STEP = 1e-6
+
+
+@dataclass(frozen=True)
+class Curvature:
+    """The Lagrangian Hessian of every block, as computed and made convex block by block.
+
+    Attributes
+    ----------
+    raw : ndarray, shape (N + 1, n_x + n_w, n_x + n_w)
+        The symmetric, possibly indefinite blocks, scaled units: block ``k < N`` over
+        ``(x̂_k, ŵ_k)``, block ``N`` over ``(x̂_N, ŵ_{N−1})``.
+    blocks : ndarray, shape (N + 1, n_x + n_w, n_x + n_w)
+        The same made positive semidefinite by clipping each block's negative eigenvalues.
+    clipped : float
+        The most negative eigenvalue removed (0 when every block was already convex).
+    """
+
+    raw: np.ndarray
+    blocks: np.ndarray
+    clipped: float
+
+    def quadratic(self, dx: np.ndarray, dw: np.ndarray, blocks: np.ndarray | None = None) -> float:
+        """``½ Σ_b Δẑ_bᵀ H_b Δẑ_b`` for a scaled step.
+
+        Parameters
+        ----------
+        dx : ndarray, shape (N + 1, n_x)
+            Scaled change of the node states.
+        dw : ndarray, shape (N, n_w)
+            Scaled change of the extended controls.
+        blocks : ndarray, shape (N + 1, n_x + n_w, n_x + n_w), optional
+            The blocks to use (by default the clipped ones).
+
+        Returns
+        -------
+        float
+        """
+        z = block_steps(dx, dw)
+        return 0.5 * float(np.einsum("bi,bij,bj->", z, self.blocks if blocks is None else blocks, z))
+
+
+def block_steps(dx: np.ndarray, dw: np.ndarray) -> np.ndarray:
+    """The variables of every block: ``(x_k, w_k)`` for ``k < N`` and ``(x_N, w_{N-1})``.
+
+    Parameters
+    ----------
+    dx : ndarray, shape (N + 1, n_x)
+        Values (or steps) of the node states.
+    dw : ndarray, shape (N, n_w)
+        Values (or steps) of the extended controls.
+
+    Returns
+    -------
+    ndarray, shape (N + 1, n_x + n_w)
+    """
+    return np.concatenate([dx, np.concatenate([dw, dw[-1:]])], axis=1)
+
+
+def block_gradients(model: FlowModel, linear: Discretization, rows: ElasticRows | None, dynamics: np.ndarray,
+                    rows_multipliers: np.ndarray | None) -> np.ndarray:
+    """Each block's gradient of ``Σ_k λ_kᵀ Φ̂_k + Σ_r μ_r c_r`` with respect to its scaled variables.
+
+    Parameters
+    ----------
+    model : FlowModel
+        The problem's dynamics on extended controls (its scales).
+    linear : Discretization
+        The dynamics' linearisation (physical units).
+    rows : ElasticRows or None
+        The nonconvex rows' linearisation (scaled units).
+    dynamics : ndarray, shape (N, n_x)
+        The multipliers ``λ`` of the scaled dynamics.
+    rows_multipliers : ndarray, shape (R,), or None
+        The multipliers ``μ`` of the rows.
+
+    Returns
+    -------
+    ndarray, shape (N + 1, n_x + n_w)
+    """
+    sx, sw = model.x_scale, model.w_scale
+    weighted = dynamics / sx  # λ_kᵀ Φ̂_k = (λ_k / x_scale)ᵀ Φ_k
+    gradient = np.zeros((model.N + 1, model.n_x + model.n_w))
+    gradient[:-1, : model.n_x] = np.einsum("ki,kij->kj", weighted, linear.A) * sx
+    gradient[:-1, model.n_x :] = np.einsum("ki,kij->kj", weighted, linear.B) * sw
+    if rows is not None and rows_multipliers is not None:
+        np.add.at(gradient, rows.node, rows_multipliers[:, None] * rows.coefficients)
+    return gradient
+
+
+def lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, base: np.ndarray,
+                         gradients: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> Curvature:
+    """The convexified curvature of the Lagrangian about ``(x, w)`` by forward differences of the block gradients.
+
+    Parameters
+    ----------
+    model : FlowModel
+        The problem's dynamics on extended controls (its sizes and scales).
+    x : ndarray, shape (N + 1, n_x)
+        The reference's node states (physical units).
+    w : ndarray, shape (N, n_w)
+        Its extended controls.
+    base : ndarray, shape (N + 1, n_x + n_w)
+        The block gradients at ``(x, w)`` (:func:`block_gradients`).
+    gradients : callable
+        ``gradients(x, w) -> (M, N + 1, n_x + n_w)``: the block gradients, with the same multipliers,
+        at M moved trajectories, states of shape (M, N + 1, n_x) and controls (M, N, n_w), in one call.
+
+    Returns
+    -------
+    Curvature
+    """
+    n, n_w = model.n_x, model.n_w
+    size = n + n_w
+    moved_x = np.repeat(x[None], size, axis=0)
+    moved_w = np.repeat(w[None], size, axis=0)
+    for j in range(n):
+        moved_x[j, 1:, j] += FD_STEP * model.x_scale[j]  # x0 is fixed: the first block never moves it
+    for j in range(n_w):
+        moved_w[n + j, :, j] += FD_STEP * model.w_scale[j]
+    hessian = ((gradients(moved_x, moved_w) - base) / FD_STEP).transpose(1, 2, 0)  # column j: direction j
+    hessian = 0.5 * (hessian + hessian.transpose(0, 2, 1))
+    hessian[0, :n, :] = hessian[0, :, :n] = 0.0  # x̂_0 = x0 / x_scale is fixed: no curvature along it
+    values, vectors = np.linalg.eigh(hessian)
+    clipped = float(min(values.min(initial=0.0), 0.0))
+    convex = np.einsum("bij,bj,bkj->bik", vectors, np.clip(values, 0.0, None), vectors)
+    return Curvature(raw=hessian, blocks=convex, clipped=clipped)

@@ -1,0 +1,112 @@
+"""Initial guesses: the forms :func:`~seqcvx.solve` accepts, validated and completed into a reference.
+
+A guess may be
+
+- ``None``: the problem's ``initial_guess``, else the defaults (controls and parameters at the
+  middle of their bounds, the final time at the middle of its bounds);
+- controls of shape ``(N, n_u)``;
+- a pair ``(x, u)`` of node states ``(N + 1, n_x)`` (``x[0] == x0``) and controls;
+- a dict with any of the keys ``"x"``, ``"u"``, ``"final_time"``, ``"parameters"`` (``"x"`` needs
+  ``"u"``);
+- a previous :class:`~seqcvx.Result` (its states, controls, final time and parameters): a warm start.
+
+Missing states follow by forward simulation of the transcription's flow from ``x0``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..errors import ProblemDefinitionError
+from ..problem.problem import Problem
+from ..transcription.discretize import Discretization
+from ..transcription.flow_model import FlowModel
+from ..transcription.shooting import node_states
+from ..transcription.simulate import check_controls, check_final_time, check_parameters
+
+__all__ = ["GUESS_KEYS", "initial_reference"]
+
+#: The keys a dict guess may have.
+GUESS_KEYS = ("x", "u", "final_time", "parameters")
+
+
+def _as_dict(guess: Any) -> dict[str, Any]:
+    """Any accepted form of guess as a dict with keys from :data:`GUESS_KEYS`."""
+    if guess is None:
+        return {}
+    if isinstance(guess, dict):
+        unknown = sorted(set(guess) - set(GUESS_KEYS))
+        if unknown:
+            raise ProblemDefinitionError(f"'initial_guess' has unknown keys {unknown}; known: {list(GUESS_KEYS)}.")
+        if "x" in guess and "u" not in guess:
+            raise ProblemDefinitionError("'initial_guess' with states 'x' needs the controls 'u' too.")
+        return dict(guess)
+    if all(hasattr(guess, name) for name in ("x", "u", "final_time", "parameters")):  # a Result
+        return {"x": guess.x, "u": guess.u, "final_time": guess.final_time, "parameters": guess.parameters}
+    if isinstance(guess, tuple) and len(guess) == 2:
+        return {"x": guess[0], "u": guess[1]}
+    return {"u": guess}
+
+
+def _labels(guess: Any) -> dict[str, str]:
+    """How messages name each part of ``guess``: ``initial_guess[0]`` of a pair, ``initial_guess['x']`` of a
+    dict, ``initial_guess.x`` of a Result, ``initial_guess`` for controls alone."""
+    if isinstance(guess, tuple) and len(guess) == 2:
+        return {"x": "initial_guess[0]", "u": "initial_guess[1]", "final_time": "initial_guess",
+                "parameters": "initial_guess"}
+    if isinstance(guess, dict):
+        return {key: f"initial_guess[{key!r}]" for key in GUESS_KEYS}
+    if guess is not None and hasattr(guess, "final_time"):
+        return {key: f"initial_guess.{key}" for key in GUESS_KEYS}
+    return dict.fromkeys(GUESS_KEYS, "initial_guess")
+
+
+def initial_reference(problem: Problem, model: FlowModel,
+                      guess: Any) -> tuple[np.ndarray, np.ndarray, Discretization | None]:
+    """The node states and extended controls of the first reference.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem to be solved (its x0, bounds, defaults and sizes).
+    model : FlowModel
+        The problem's dynamics on extended controls.
+    guess : any of the forms in the module docstring
+        ``None`` takes ``problem.initial_guess``.
+
+    Returns
+    -------
+    x : ndarray, shape (N + 1, n_x)
+    w : ndarray, shape (N, n_w)
+    linear : Discretization or None
+        The variational linearisation about ``(x, w)`` where the states' rollout made one.
+
+    Raises
+    ------
+    ProblemDefinitionError
+        For a guess of the wrong shape, with a non-finite entry, not starting at ``x0``, or with
+        parameters or a final time outside their bounds.
+    """
+    if guess is None:
+        guess = problem.initial_guess
+    values = _as_dict(guess)
+    label = _labels(guess)
+    u = problem.default_controls() if "u" not in values else check_controls(problem, values["u"], label["u"])
+    p = check_parameters(problem, values.get("parameters"), label["parameters"], within_bounds=True)
+    T = problem.default_final_time() if values.get("final_time") is None else \
+        check_final_time(problem, values["final_time"], label["final_time"], within_bounds=True)
+    w = model.controls(u, p, T)
+    if "x" not in values:
+        x, linear = node_states(model, w)
+        return x, w, linear
+    x = np.asarray(values["x"], dtype=float)
+    label = label["x"]
+    if x.shape != (problem.N + 1, problem.n_x):
+        raise ProblemDefinitionError(f"'{label}' must have shape ({problem.N + 1}, {problem.n_x}), got {x.shape}.")
+    if not np.all(np.isfinite(x)):
+        raise ProblemDefinitionError(f"'{label}' must be finite.")
+    if not np.allclose(x[0], problem.x0):
+        raise ProblemDefinitionError(f"'{label}[0]' must equal x0 = {problem.x0}, got {x[0]}.")
+    return x.copy(), w, None

@@ -1,0 +1,767 @@
+"""The successive-convexification loop: :func:`solve`, the one place that decides a :class:`Status`."""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import math
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from ..backends import SOLVED
+from ..errors import ProblemDefinitionError
+from ..problem.problem import Problem
+from ..results.iteration_log import log_header, log_iterate, log_summary, verbose_output
+from ..results.result import Iterate, Result, Status
+from ..transcription.discretize import DERIVATIVES, Derivatives, Discretization, discretize, discretize_many
+from ..transcription.flow_model import FlowModel
+from ..transcription.path import ConstraintPoints, ElasticRows, constraint_names, linearise_constraints, worst_points
+from ..transcription.simulate import Simulation, simulate
+from .convex_feasibility import contradiction
+from .curvature import Curvature, block_gradients, lagrangian_curvature
+from .derivative_check import check_at_points
+from .failure import derivative_finding, persistent_infeasibility, unmoved_controls
+from .guess import initial_reference
+from .penalty import Penalty
+from .subproblem import Subproblem, SubproblemSolution, linearisation_error
+from .trust import TrustWeight
+
+__all__ = ["solve", "Settings", "DENSE_SAMPLES", "REFINEMENTS", "DERIVATIVE_POINTS"]
+
+#: Points per interval of the final re-simulation when constraints hold between nodes.
+DENSE_SAMPLES = 50
+#: A step whose ratio of actual to predicted merit reduction falls below this gets a second-order correction.
+SOC_BELOW = 0.75
+#: Fractions of a rejected step tried, in turn, before the trust region is tightened (empty: none).
+BACKTRACK = (0.5, 0.25)
+#: After this many exact-dynamics steps rejected in a row, the virtual control may take part of the defect.
+EXACT_REJECTIONS = 3
+#: Multipliers this many times the last accepted step's are not used for the curvature (see :meth:`_Solve.iterate`).
+MULTIPLIER_JUMP = 10.0
+#: The mirrored fraction of negative curvature a rejected step restores at least (see :meth:`_Solve.adapt_mirror`).
+MIRROR_RESTART = 0.01
+#: Largest number of rounds that add the dense re-simulation's worst points between nodes.
+REFINEMENTS = 6
+#: Random points within the bounds at which every solve checks the derivatives, beside the guess's nodes.
+DERIVATIVE_POINTS = 2
+
+
+@dataclass(frozen=True)
+class Settings:
+    """Options of :func:`solve`, validated on construction; the defaults live in :func:`solve`.
+
+    Attributes
+    ----------
+    max_iterations : int
+        Largest number of subproblems solved.
+    step_tol : float
+        Largest scaled step of a converged iteration.
+    cost_tol : float
+        Relative change of the objective below which an accepted step converges.
+    feasibility_tol : float
+        Largest scaled nonlinear defect and constraint violation at convergence.
+    verify_tol : float
+        Largest scaled difference between the re-simulation and the nodes for success (and, with
+        ``between_nodes``, largest scaled constraint violation of the dense re-simulation).
+    virtual_weight : float or None
+        Fixed weight of the L1 penalties on the virtual control, the buffers, the defects and
+        violations; None: adapted from the multipliers (:mod:`seqcvx.iteration.penalty`).
+    trust_weight : float
+        Initial proximal weight of the trust region.
+    trust_bounds : (float, float)
+        Limits of the adapted proximal weight.
+    derivatives : {"variational", "magnus"}
+        How the linear models are obtained.
+    time_limit : float
+        Wall-clock limit of the iteration [s] (``inf`` for none).
+    second_order : bool
+        Whether the subproblem carries the convexified curvature of the Lagrangian.
+    """
+
+    max_iterations: int
+    step_tol: float
+    cost_tol: float
+    feasibility_tol: float
+    verify_tol: float
+    virtual_weight: float | None
+    trust_weight: float
+    trust_bounds: tuple[float, float]
+    derivatives: Derivatives
+    time_limit: float
+    second_order: bool = True
+
+    def __post_init__(self) -> None:
+        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
+                or self.max_iterations < 1:
+            raise ProblemDefinitionError(
+                f"'max_iterations' must be an integer >= 1, got {self.max_iterations!r}.")
+        for name in ("step_tol", "cost_tol", "feasibility_tol", "verify_tol", "virtual_weight", "trust_weight"):
+            value = getattr(self, name)
+            if name == "virtual_weight" and value is None:
+                continue
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ProblemDefinitionError(f"'{name}' must be a finite positive number, got {value!r}.")
+        low, high = self.trust_bounds
+        if not (0 < low <= self.trust_weight <= high < math.inf):
+            raise ProblemDefinitionError(
+                f"'trust_bounds' must satisfy 0 < low <= trust_weight <= high < inf, "
+                f"got {self.trust_bounds} with trust_weight={self.trust_weight}.")
+        if not (isinstance(self.time_limit, (int, float)) and self.time_limit > 0):
+            raise ProblemDefinitionError(
+                f"'time_limit' must be a positive number of seconds (or None), got {self.time_limit!r}.")
+        if self.derivatives not in DERIVATIVES:
+            raise ProblemDefinitionError(
+                f"'derivatives' must be one of {DERIVATIVES}, got {self.derivatives!r}.")
+
+
+@contextlib.contextmanager
+def _annotate(note: str) -> Iterator[None]:
+    """Add ``note`` to any exception raised in the block (the user's traceback is kept)."""
+    try:
+        yield
+    except Exception as exc:
+        exc.add_note(note)
+        raise
+
+
+def solve(
+    problem: Problem,
+    *,
+    solver: str = "auto",
+    initial_guess: Any = None,
+    max_iterations: int = 100,
+    step_tol: float = 1e-6,
+    cost_tol: float = 1e-8,
+    feasibility_tol: float = 1e-8,
+    verify_tol: float = 1e-6,
+    virtual_weight: float | None = None,
+    trust_weight: float = 10.0,
+    trust_bounds: tuple[float, float] = (1e-3, 1e6),
+    derivatives: Derivatives = "variational",
+    time_limit: float | None = None,
+    second_order: bool = True,
+    callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None = None,
+    verbose: bool = False,
+) -> Result:
+    """Solve a :class:`~seqcvx.Problem` by successive convexification.
+
+    Each iteration linearises the dynamics and the nonconvex path constraints about the
+    reference, solves the convex subproblem with a proximal trust region, an L1-penalised
+    virtual control and L1-penalised buffers on the path constraints, and judges the
+    candidate by the ratio of actual to predicted reduction of the nonlinear merit
+    ``J + virtual_weight * (sum |defect| + sum max(g, 0))`` (scaled).  Success is declared
+    only when an accepted step is small, the nonlinear defects and violations are
+    negligible, and an independent re-simulation of the controls agrees with the nodes
+    (and, with ``between_nodes``, satisfies the constraints between them).
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem to solve.
+    solver : str
+        Convex solver for the subproblems: ``"auto"`` (default: PIQP when the subproblems are
+        QPs, Clarabel when the user's constraints need other cones; the choice is in the log's
+        header and ``Result.solver``), ``"piqp"``, ``"clarabel"`` or ``"osqp"`` through their
+        native interfaces, or any other installed cvxpy solver that handles the subproblem
+        (see :func:`seqcvx.backends.available_solvers`).
+    initial_guess : array_like, pair, dict or Result, optional
+        Controls of shape (N, n_u) (states by forward simulation); a pair ``(x, u)`` of shapes
+        (N + 1, n_x) and (N, n_u); a dict with any of ``"x"``, ``"u"``, ``"final_time"``,
+        ``"parameters"``; or a previous :class:`Result` (a warm start).  Defaults to
+        ``problem.initial_guess``, else the middle of the bounds (see :mod:`seqcvx.iteration.guess`).
+    max_iterations : int
+        Largest number of subproblems solved.
+    step_tol : float
+        Converged when an accepted step's largest scaled change is below this,
+        or (see ``cost_tol``) when the objective stops changing.
+    cost_tol : float
+        Converged when an accepted step changes the objective by less than
+        ``cost_tol * max(1, |J|)`` (with the defects below ``feasibility_tol``).
+    feasibility_tol : float
+        Largest scaled nonlinear defect and path-constraint violation allowed at convergence.
+    verify_tol : float
+        Largest scaled difference between re-simulation and nodes for success; with
+        ``between_nodes``, also the largest scaled violation of a state bound or path
+        constraint by the dense re-simulation.
+    virtual_weight : float
+        Weight of the exact L1 penalties on the virtual control and the buffers (and the
+        defects and violations in the merit); it must exceed the multipliers in scaled units.
+    trust_weight : float
+        Initial proximal weight ``w`` of the trust region
+        ``(w / N) * (||dX||^2 + ||dU||^2) + w * ||dq||^2`` in scaled units (``q``: the
+        parameters and a free final time).
+    trust_bounds : (float, float)
+        Limits of the adapted proximal weight.
+    derivatives : {"variational", "magnus"}
+        Exact derivatives of the Runge-Kutta flow, or midpoint Jacobians with a matrix
+        exponential (see :mod:`seqcvx.transcription.discretize`; not with ``between_nodes``).
+    time_limit : float, optional
+        Wall-clock limit of the iteration [s]: checked before each subproblem and passed
+        to the native back-ends as their own limit for the time left; reaching it ends the
+        solve with :attr:`Status.TIME_LIMIT` (the final re-simulation comes on top).
+        No limit by default.
+    second_order : bool
+        Give the subproblem the curvature of the Lagrangian (the multipliers of the last
+        subproblem times the second derivatives of the flow and of the path constraints, by
+        forward differences of their first derivatives; see :mod:`seqcvx.iteration.curvature`), made convex
+        by the Riccati recursion of :mod:`seqcvx.iteration.convexify`, exact on the linearised dynamics where
+        the reduced Hessians are positive definite, negative curvature mirrored elsewhere (less
+        after steps accepted at the trust weight's lower bound): a sequential-quadratic-programming
+        step with a superlinear tail.  False: the first-order model (linearisation and proximal term).
+    callback : callable, optional
+        Called after every iteration as ``callback(iterate, x, u)`` with the
+        :class:`Iterate` record and the reference after the step (shapes
+        (N + 1, n_x) and (N, n_u)).  Raising ``StopIteration`` in it ends the
+        solve with :attr:`Status.STOPPED_BY_CALLBACK`.
+    verbose : bool
+        Print the iteration log (one line per iteration, then a closing block) to
+        standard output.  The log always goes to the ``logging`` logger
+        ``"seqcvx"`` at level INFO (see :mod:`seqcvx.results.iteration_log`).
+
+    Returns
+    -------
+    Result
+        ``success`` is True only for a converged iteration whose re-simulation agrees
+        with the nodes; otherwise ``status`` and ``message`` say why, and ``x``, ``u``
+        are the last accepted iterate.
+
+    Notes
+    -----
+    An exception raised by the user's dynamics, Jacobians, path constraints, objective,
+    constraints or callback propagates unchanged, with a note naming the iteration and,
+    for the dynamics, the interval where it was raised.
+    """
+    with verbose_output(verbose):
+        settings = Settings(max_iterations=max_iterations, step_tol=step_tol, cost_tol=cost_tol,
+                            feasibility_tol=feasibility_tol, verify_tol=verify_tol,
+                            virtual_weight=virtual_weight, trust_weight=trust_weight,
+                            trust_bounds=tuple(trust_bounds), derivatives=derivatives,
+                            time_limit=math.inf if time_limit is None else time_limit,
+                            second_order=bool(second_order))
+        if callback is not None and not callable(callback):
+            raise ProblemDefinitionError(f"'callback' must be callable as callback(iterate, x, u), got {callback!r}.")
+        if problem.between_nodes and settings.derivatives != "variational":
+            raise ProblemDefinitionError("'derivatives' must be 'variational' when the problem has between_nodes=True "
+                                         "(the states inside the intervals come from the variational flow).")
+        return _Solve(problem, solver, settings, callback).run(initial_guess)
+
+
+@dataclass
+class _Reference:
+    """The iterate the next subproblem is built about.
+
+    Attributes
+    ----------
+    x : ndarray, shape (N + 1, n_x)
+    w : ndarray, shape (N, n_w)
+        Extended controls (controls, parameters, final time).
+    linear : Discretization
+        The dynamics' linear model about ``(x, w)`` (its ``defect`` is the nonlinear defect).
+    rows : ElasticRows or None
+        The nonconvex constraints linearised about ``(x, w)`` (their ``value`` is the violation).
+    cost : float
+        The user's objective at ``(x, w)``.
+    merit : float
+        ``cost + virtual_weight * (sum |defect| + sum max(value, 0))`` (scaled).
+    feasible : bool
+        Whether ``(x, w)`` satisfies the convex constraints, so that its merit can be compared.
+    curvature : Curvature or None
+        The second-order model about ``(x, w)`` (None: first-order).
+    """
+
+    x: np.ndarray
+    w: np.ndarray
+    linear: Discretization
+    rows: ElasticRows | None
+    cost: float
+    merit: float
+    feasible: bool = True
+    curvature: Curvature | None = None
+
+    @property
+    def violation(self) -> float:
+        """The largest scaled violation of the nonconvex constraints (0 when they hold)."""
+        return 0.0 if self.rows is None else self.rows.largest
+
+
+@dataclass
+class _Solve:
+    """One call of :func:`solve`: the problem, its subproblem, the settings and what has happened so far."""
+
+    problem: Problem
+    solver: str
+    settings: Settings
+    callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None
+    start: float = field(default_factory=time.perf_counter)
+    history: list[Iterate] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        self.model = FlowModel(self.problem)
+        self.points = ConstraintPoints(inner=self.problem.between_nodes)
+        self.trust = TrustWeight(self.settings.trust_weight, self.settings.trust_bounds)
+        self._dense: tuple[np.ndarray, Simulation] | None = None
+        self._exact_rejected = 0
+        self._last_multiplier: float | None = None
+        self._infeasibility: list[tuple[float, float]] = []
+        self._contradiction: str | None = None  # the convex constraints' contradiction, once looked for
+        self.mirror = 1.0  # the mirrored fraction of negative curvature (see adapt_mirror)
+
+    def run(self, initial_guess: Any) -> Result:
+        """Iterate from ``initial_guess`` to a status, then re-simulate and report."""
+        problem = self.problem
+        with _annotate("seqcvx: raised while simulating the initial guess"):
+            x, w, linear = initial_reference(problem, self.model, initial_guess)
+        if self.settings.derivatives != "variational" or self.points.inner:
+            linear = None  # the rollout's own linearisation is not the one the iteration uses
+        self._guess = w[:, : problem.n_u].copy()
+        self._derivatives = check_at_points(problem, x, w, self.model.node_times(w), random_points=DERIVATIVE_POINTS,
+                                            rng=np.random.default_rng(0))
+        self.subproblem = Subproblem(problem, self.model, solver=self.solver, virtual_weight=1.0)
+        log_header(problem, self.subproblem.choice.label)
+        self.solver = self.subproblem.choice.name  # the back-end "auto" chose
+        with _annotate("seqcvx: raised while linearising about the initial guess (iteration 0)"):
+            cost, violation = self.subproblem.evaluate(x, w)
+            self.penalty = Penalty(problem.n_x, len(constraint_names(problem)), self.settings.virtual_weight,
+                                   scale=self.subproblem.user.magnitude())
+            # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
+            reference = self.reference(x, w, cost, feasible=violation <= 1e-9 * (1.0 + abs(cost)), linear=linear)
+        refinements = 0
+        while True:
+            status, reference = self.iterate(reference)
+            if not (status is Status.CONVERGED and problem.between_nodes and refinements < REFINEMENTS
+                    and self._refine(reference)):
+                return self.finish(reference, status)
+            refinements += 1
+            reference = self.reference(reference.x, reference.w, reference.cost)
+
+    # -- the reference and its merit ---------------------------------------------------------
+
+    def reference(self, x: np.ndarray, w: np.ndarray, cost: float, *, feasible: bool = True,
+                  linear: Discretization | None = None) -> _Reference:
+        """The reference ``(x, w)`` with its linear models and merit."""
+        if linear is None:
+            linear = discretize(self.model, x, w, derivatives=self.settings.derivatives,
+                                inner=self.points.inner)
+        rows = linearise_constraints(self.problem, self.model, x, w, linear, self.points)
+        merit = cost + self.penalty.merit(linear.defect / self.problem.x_scale, rows)
+        return _Reference(x, w, linear, rows, cost, merit, feasible)
+
+    # -- the iteration -----------------------------------------------------------------------
+
+    def iterate(self, reference: _Reference) -> tuple[Status, _Reference]:
+        """Run iterations until a status is reached, appending to the history."""
+        settings, problem = self.settings, self.problem
+        while len(self.history) < settings.max_iterations:
+            iteration = len(self.history) + 1
+            if time.perf_counter() - self.start > settings.time_limit:
+                return Status.TIME_LIMIT, reference
+            weight = self.trust.value
+            candidate, exact_dynamics = self.propose(reference, weight)
+            if not candidate.solved:
+                self.history.append(_record(iteration, candidate, np.nan, np.nan, np.nan, weight, np.nan, False))
+                if self.report(self.history[-1], reference):
+                    return Status.STOPPED_BY_CALLBACK, reference
+                if self.contradicted(candidate):
+                    return Status.INFEASIBLE_CONSTRAINTS, reference
+                if weight >= settings.trust_bounds[1]:
+                    return Status.SUBPROBLEM_FAILED, reference
+                self.trust.tighten(10.0)
+                continue
+            # Weights below the multipliers would make the penalty inexact and the predicted reduction
+            # meaningless: raise them first, from this subproblem's multipliers, then compare merits.  Only an
+            # accepted step's multipliers stay: a rejected step's (often wild) ones are forgotten.
+            kept_penalty = copy.deepcopy(self.penalty)
+            raised = self.penalty.update(candidate.dynamics_multipliers, exact_dynamics, reference.rows,
+                                         candidate.rows_multipliers, candidate.buffers)
+            raised |= self.penalty.steer(reference.linear.defect / problem.x_scale, candidate.virtual,
+                                         reference.rows, candidate.buffers, settings.feasibility_tol)
+            if raised:
+                reference = self.remerit(reference)
+                # The step was optimal for the old weights: judged by the new ones it may predict no gain.  (A
+                # program that weighs nothing differently, e.g. exact dynamics without nonconvex rows, would
+                # return the same step.)
+                if self.penalty.weighs_differently(kept_penalty, not exact_dynamics, reference.rows):
+                    resolved, resolved_exact = self.propose(reference, weight)
+                    if resolved.solved:
+                        candidate, exact_dynamics = resolved, resolved_exact
+            with _annotate(f"seqcvx: raised while linearising about the candidate of iteration {iteration}"):
+                new = self.reference(candidate.x, candidate.w, candidate.cost)
+                predicted = self.predicted(reference, candidate)
+                poor = predicted > 0 and reference.merit - new.merit < SOC_BELOW * predicted
+                if poor and reference.feasible and settings.second_order:
+                    corrected = self.correct(reference, candidate, new, exact_dynamics, weight)
+                    if corrected is not None and corrected[1].merit < new.merit:
+                        candidate, new = corrected
+            rho, accepted = self.judge(reference, candidate, new, predicted)
+            if not accepted and not math.isnan(rho) and settings.second_order and BACKTRACK:
+                shorter = self.backtrack(reference, candidate)
+                if shorter is not None:
+                    candidate, new, rho = shorter
+                    accepted = True
+            self.adapt_mirror(accepted, weight)
+            worst_defect = _scaled_max(problem, new.linear.defect)
+            self.history.append(_record(iteration, candidate, new.merit, worst_defect, new.violation, weight, rho,
+                                        accepted))
+            tolerance = settings.feasibility_tol
+            converged = (reference.feasible and accepted and worst_defect <= tolerance and new.violation <= tolerance
+                         and (candidate.step <= settings.step_tol
+                              or abs(candidate.cost - reference.cost) <= settings.cost_tol * max(1.0,
+                                                                                                abs(reference.cost))))
+            # A null step (no predicted gain) of the exact-dynamics program from a feasible reference: its
+            # proximal term, which the predicted gain bounds from above, is zero, so the reference is a
+            # fixed point of the subproblem, i.e. stationary.  (With virtual control the penalty alone
+            # can make the gain negative, which proves nothing.)
+            stationary = (reference.feasible and exact_dynamics and math.isnan(rho) and not accepted
+                          and _scaled_max(problem, reference.linear.defect) <= tolerance
+                          and reference.violation <= tolerance)
+            if not accepted and raised:
+                self.penalty = kept_penalty
+                reference = self.remerit(reference)
+            self._exact_rejected = self._exact_rejected + 1 if exact_dynamics and not accepted else 0
+            if accepted:
+                reference = new
+                # Multipliers that jump by an order of magnitude come from a step far from where they mean
+                # anything: a curvature built from them would feed the next jump; take a first-order step.
+                jump = (self._last_multiplier is not None and candidate.multiplier
+                        > MULTIPLIER_JUMP * self._last_multiplier)
+                if math.isfinite(candidate.multiplier):
+                    self._last_multiplier = candidate.multiplier
+                if settings.second_order and not jump and not converged:  # (a converged reference needs none)
+                    with _annotate(f"seqcvx: raised while computing the curvature at iteration {iteration}"):
+                        reference.curvature = self.curvature(reference, candidate)
+            stop = self.report(self.history[-1], reference)
+            if converged or stationary:
+                return Status.CONVERGED, reference
+            if stop:
+                return Status.STOPPED_BY_CALLBACK, reference
+            self._infeasibility.append((candidate.needed,
+                                        max(_scaled_max(problem, reference.linear.defect), reference.violation)))
+            # Not while a step has just made good progress (after a run of rejected ones, say).
+            progressing = accepted and not math.isnan(rho) and rho >= TrustWeight.GOOD
+            if not progressing and _infeasibility_stalled(self._infeasibility, tolerance):
+                return Status.INFEASIBLE, reference
+        return Status.MAX_ITERATIONS, reference
+
+    def adapt_mirror(self, accepted: bool, weight: float) -> None:
+        """Halve the mirrored negative curvature after a step accepted at the trust weight's lower bound (the
+        trust region no longer holds the steps back: the mirrored curvature does, and the steps creep); double
+        it back, up to 1, after a rejected step."""
+        if accepted and weight <= self.settings.trust_bounds[0] * (1.0 + 1e-9):
+            self.mirror *= 0.5
+        elif not accepted:
+            self.mirror = min(1.0, max(2.0 * self.mirror, MIRROR_RESTART))
+
+    def contradicted(self, candidate: SubproblemSolution) -> bool:
+        """Whether the convex constraints contradict each other or x0: looked for once, when no subproblem has
+        been solved yet and even the program with virtual control (which any trajectory meets on the
+        dynamics) failed."""
+        if self._contradiction is not None or candidate.status == "time_limit" \
+                or any(h.subproblem_status in SOLVED for h in self.history):
+            return False
+        self._contradiction = contradiction(self.problem, self.subproblem.user)
+        return bool(self._contradiction)
+
+    def remerit(self, reference: _Reference) -> _Reference:
+        """``reference`` with its merit under the current penalty weights."""
+        merit = reference.cost + self.penalty.merit(reference.linear.defect / self.problem.x_scale, reference.rows)
+        return replace(reference, merit=merit)
+
+    def propose(self, reference: _Reference, weight: float) -> tuple[SubproblemSolution, bool]:
+        """The subproblem's solution about ``reference`` and whether it imposes the linearised dynamics exactly.
+
+        The exact-dynamics program comes first: half the size, and well conditioned for OSQP.  Only if
+        it cannot be solved does the virtual control come in.  The convex solver gets the time left.
+        """
+        time_left = self.start + self.settings.time_limit - time.perf_counter()
+        arguments = (reference.x, reference.w, reference.linear, reference.rows, weight)
+        weights = self.penalty.columns(self.problem.N, reference.rows)
+        spent = 0.0
+        # An exact-dynamics step must remove the reference's whole defect at once, whatever the trust
+        # region: after such steps were rejected in a row, let the virtual control take the defect in part.
+        if not (self._exact_rejected >= EXACT_REJECTIONS
+                and _scaled_max(self.problem, reference.linear.defect) > self.settings.feasibility_tol):
+            candidate = self.subproblem.solve(*arguments, virtual=False, time_limit=max(time_left, 0.0),
+                                              curvature=reference.curvature, weights=weights, mirror=self.mirror)
+            if candidate.solved or candidate.status == "time_limit":
+                return candidate, candidate.solved
+            spent = candidate.solver_time
+        candidate = self.subproblem.solve(*arguments, virtual=True, time_limit=max(time_left - spent, 0.0),
+                                          curvature=reference.curvature, weights=weights, mirror=self.mirror)
+        return replace(candidate, solver_time=candidate.solver_time + spent), False
+
+    def predicted(self, reference: _Reference, candidate: SubproblemSolution) -> float:
+        """The merit reduction the subproblem's model predicts for ``candidate``."""
+        model_merit = (candidate.cost + candidate.curvature
+                       + self.penalty.model(candidate.virtual, reference.rows, candidate.buffers))
+        return reference.merit - model_merit
+
+    def correct(self, reference: _Reference, candidate: SubproblemSolution, new: _Reference, exact_dynamics: bool,
+                weight: float) -> tuple[SubproblemSolution, _Reference] | None:
+        """A second-order correction of a poor step: the subproblem again, its linear models' constant terms
+        moved by what they missed at the trial point, so that the corrected point's defects are of higher
+        order (the remedy for the Maratos effect).  None if it cannot be solved."""
+        correction = linearisation_error(self.model, reference.x, reference.w, reference.rows, candidate,
+                                         new.linear, new.rows)
+        time_left = self.start + self.settings.time_limit - time.perf_counter()
+        corrected = self.subproblem.solve(reference.x, reference.w, reference.linear, reference.rows, weight,
+                                          virtual=not exact_dynamics, curvature=reference.curvature,
+                                          weights=self.penalty.columns(self.problem.N, reference.rows),
+                                          correction=correction, time_limit=max(time_left, 0.0), mirror=self.mirror)
+        if not corrected.solved:
+            return None
+        corrected = replace(corrected, solver_time=corrected.solver_time + candidate.solver_time)
+        return corrected, self.reference(corrected.x, corrected.w, corrected.cost)
+
+    def backtrack(self, reference: _Reference,
+                  candidate: SubproblemSolution) -> tuple[SubproblemSolution, _Reference, float] | None:
+        """A rejected step's direction, shortened: the first of ``BACKTRACK`` fractions whose merit
+        reduction is at least ``TrustWeight.POOR`` of what the model predicts for it (None if none is).
+        The model along the step: the objective itself, the curvature term times the fraction squared,
+        and the penalties of the linear models' residuals at that fraction."""
+        model, _problem = self.model, self.problem
+        d_ref = reference.linear.defect / model.x_scale
+        dx, dw = candidate.x - reference.x, candidate.w - reference.w
+        rows = reference.rows
+        step_rows = None
+        if rows is not None:
+            scaled = np.concatenate([(dx / model.x_scale)[rows.node], (dw / model.w_scale)[rows.interval]], axis=1)
+            step_rows = np.einsum("rj,rj->r", rows.coefficients, scaled)
+        for fraction in BACKTRACK:
+            x, w = reference.x + fraction * dx, reference.w + fraction * dw
+            cost, _ = self.subproblem.evaluate(x, w)
+            residual = (1.0 - fraction) * d_ref - fraction * candidate.virtual
+            buffers = np.zeros(0) if rows is None else np.clip(rows.value + fraction * step_rows, 0.0, None)
+            predicted = reference.merit - (cost + fraction**2 * candidate.curvature
+                                           + self.penalty.model(residual, rows, buffers))
+            if predicted <= 0:
+                continue
+            new = self.reference(x, w, cost)
+            rho = (reference.merit - new.merit) / predicted
+            if rho >= TrustWeight.POOR:
+                shortened = replace(candidate, x=x, w=w, cost=cost, virtual=residual, buffers=buffers,
+                                    step=fraction * candidate.step, curvature=fraction**2 * candidate.curvature)
+                return shortened, new, rho
+        return None
+
+    def judge(self, reference: _Reference, candidate: SubproblemSolution, new: _Reference,
+              predicted: float) -> tuple[float, bool]:
+        """The ratio ρ of actual to ``predicted`` merit reduction (``nan`` if not defined) and whether the
+        candidate is accepted; adapts the trust weight."""
+        if not reference.feasible:
+            return math.nan, True
+        settings = self.settings
+        actual = reference.merit - new.merit
+        negligible = 1e-12 * (1.0 + abs(reference.merit))
+        virtual = candidate.needed
+        if predicted <= negligible:
+            # No predicted gain: accept unless the merit got worse.  If virtual control remains,
+            # the trust region is holding the step back (the solver prefers nu to moving): loosen it.
+            accepted = actual >= -negligible
+            if not accepted:
+                self.trust.tighten(2.0)
+            elif virtual > settings.feasibility_tol:
+                self.trust.tighten(0.5)
+            return math.nan, accepted
+        rho = actual / predicted
+        return rho, self.trust.update(rho, held_back=virtual > 1e3 * settings.feasibility_tol)
+
+    def report(self, record: Iterate, reference: _Reference) -> bool:
+        """Log ``record`` and pass it, with the reference after the step, to the callback; True if the
+        callback asks to stop."""
+        log_iterate(record)
+        if self.callback is None:
+            return False
+        try:
+            with _annotate(f"seqcvx: raised by the callback at iteration {record.iteration}"):
+                self.callback(record, reference.x.copy(), reference.w[:, : self.problem.n_u].copy())
+        except StopIteration:
+            return True
+        return False
+
+    def curvature(self, reference: _Reference, solution: SubproblemSolution) -> Curvature | None:
+        """The second-order model about ``reference`` with the multipliers of the subproblem that found it."""
+        if solution.dynamics_multipliers is None:
+            return None
+        lam, mu = solution.dynamics_multipliers, solution.rows_multipliers
+        model, problem, points = self.model, self.problem, self.points
+
+        def gradients(xs: np.ndarray, ws: np.ndarray) -> np.ndarray:
+            linears = discretize_many(model, xs, ws, derivatives=self.settings.derivatives, inner=points.inner)
+            return np.stack([block_gradients(model, linear, linearise_constraints(problem, model, x, w, linear, points),
+                                             lam, mu) for x, w, linear in zip(xs, ws, linears, strict=True)])
+
+        base = block_gradients(model, reference.linear, reference.rows, lam, mu)
+        return lagrangian_curvature(model, reference.x, reference.w, base, gradients)
+
+    # -- between nodes -----------------------------------------------------------------------
+
+    def dense_simulation(self, reference: _Reference) -> Simulation:
+        """The re-simulation of ``reference`` (dense with ``between_nodes``), computed once per reference."""
+        if self._dense is None or self._dense[0] is not reference.w:
+            u, p, T = self.model.split(reference.w)
+            samples = DENSE_SAMPLES if self.problem.between_nodes else 10
+            with _annotate("seqcvx: raised while re-simulating the iterate"):
+                simulation = simulate(self.problem, u, x_nodes=reference.x, samples=samples,
+                                      final_time=None if T is None else T[0], parameters=None if p is None else p[0])
+            self._dense = (reference.w, simulation)
+        return self._dense[1]
+
+    def _refine(self, reference: _Reference) -> bool:
+        """Add the points between nodes where the dense re-simulation of a converged reference violates a
+        constraint beyond ``verify_tol``; True if any was added (the iteration then goes on)."""
+        if len(self.history) >= self.settings.max_iterations:
+            return False
+        simulation = self.dense_simulation(reference)
+        if simulation.max_node_error > self.settings.verify_tol:
+            return False  # the nodes themselves do not verify: more points would not help
+        interval, fraction = worst_points(self.problem, simulation, self.settings.verify_tol, self.points)
+        if not interval.size:
+            return False
+        self.points = self.points.with_extra(interval, fraction)
+        self.subproblem.reset()
+        return True
+
+    # -- the end -----------------------------------------------------------------------------
+
+    def finish(self, reference: _Reference, status: Status) -> Result:
+        """Re-simulate the final iterate, settle the status and its message, and build the :class:`Result`."""
+        problem, settings, history = self.problem, self.settings, self.history
+        unsolved = [h.subproblem_status for h in history[-10:] if h.subproblem_status != "optimal"]
+        if status is Status.MAX_ITERATIONS and len(unsolved) >= 5:
+            status = Status.SUBPROBLEM_FAILED  # the convex solver, not the problem, is what failed
+        failed = (f"solver {self.solver!r} returned {sorted(set(unsolved))} on {len(unsolved)} of the last "
+                  f"{min(10, len(history))} subproblems")
+        evidence = "" if status is not Status.SUBPROBLEM_FAILED else \
+            persistent_infeasibility(history, self.penalty, settings.feasibility_tol)
+        if evidence:
+            status = Status.INFEASIBLE  # the solver failed because the problem is infeasible, not the reverse
+        simulation = self.dense_simulation(reference)
+        message = status.message
+        between = _between_node_excess(problem, simulation, settings.verify_tol)
+        if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
+            status = Status.SIMULATION_MISMATCH
+            message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
+        elif status is Status.CONVERGED and problem.between_nodes and between:
+            status = Status.VIOLATED_BETWEEN_NODES
+            message = f"{status.message}: {between}"
+        elif status is Status.SUBPROBLEM_FAILED:
+            message = f"{status.message}: {failed}"
+        elif evidence:
+            message = (f"{status.message}: {evidence}; only then did the solver fail on the ill-conditioned "
+                       f"programs ({failed})")
+        elif status is Status.INFEASIBLE_CONSTRAINTS:
+            message = f"{status.message}: {self._contradiction}"
+        t = self.model.node_times(reference.w)
+        u, p, _ = self.model.split(reference.w)
+        if status not in (Status.CONVERGED, Status.SIMULATION_MISMATCH, Status.VIOLATED_BETWEEN_NODES,
+                          Status.INFEASIBLE_CONSTRAINTS):
+            message += "; " + _defect_summary(problem, t, reference.linear.defect, settings.feasibility_tol)
+            if reference.rows is not None:
+                message += "; " + _violation_summary(problem, t, reference.rows, settings.feasibility_tol)
+        if status in (Status.MAX_ITERATIONS, Status.TIME_LIMIT) and settings.virtual_weight is not None:
+            message += _weight_hint(history, settings.virtual_weight)
+        hint = unmoved_controls(problem, self._guess, u) if status is Status.INFEASIBLE else ""
+        message += f"; {hint}" if hint else ""
+        message += derivative_finding(problem, self._derivatives, reference.x, reference.w, t, status)
+        result = Result(
+            t=t, x=reference.x, u=u.copy(), cost=reference.cost, status=status, message=message,
+            iterations=len(history), history=history, simulation=simulation, solver=self.solver,
+            solve_time=time.perf_counter() - self.start, solver_time=float(sum(h.solver_time for h in history)),
+            final_time=self.model.final_time(reference.w),
+            parameters=np.zeros(0) if p is None else p[0].copy(),
+            problem=problem, defect=reference.linear.defect,
+        )
+        log_summary(result)
+        return result
+
+
+def _scaled_max(problem: Problem, defect: np.ndarray) -> float:
+    return float(np.max(np.abs(defect / problem.x_scale)))
+
+
+#: A penalty weight this many times the dynamics' multipliers is flagged as a likely cause of slow progress.
+_HEAVY_PENALTY = 20.0
+
+
+def _weight_hint(history: list[Iterate], virtual_weight: float) -> str:
+    """A hint when ``virtual_weight`` dwarfs the dynamics' multipliers: the merit is then ruled by the
+    steps' second-order defects, the trust region stays tight and the iteration creeps."""
+    multipliers = [h.multiplier for h in history if math.isfinite(h.multiplier)]
+    if not multipliers or virtual_weight <= _HEAVY_PENALTY * multipliers[-1]:
+        return ""
+    largest = multipliers[-1]
+    return (f"; virtual_weight = {virtual_weight:g} is {virtual_weight / largest:.0f} times the largest "
+            f"multiplier of the linearised dynamics ({largest:.3g}), so second-order defects rule the merit: "
+            f"a weight of a few times the multiplier (e.g. virtual_weight={4.0 * largest:.3g}) may converge faster")
+
+
+def _defect_summary(problem: Problem, t: np.ndarray, defect: np.ndarray, tolerance: float) -> str:
+    """Describe the virtual control the returned iterate still needs: its size and where it sits."""
+    scaled = np.abs(defect / problem.x_scale)
+    k, j = np.unravel_index(np.argmax(scaled), scaled.shape)
+    where = np.flatnonzero(scaled.max(axis=1) > tolerance)
+    if where.size == 0:
+        return f"no virtual control needed (scaled defects <= {tolerance:.3g})"
+    return (f"residual virtual control (nonlinear defect) largest {scaled[k, j]:.3g} (scaled) in state "
+            f"{problem.state_names[j]!r} on interval {k} (t = {t[k]:.4g} to {t[k + 1]:.4g} s), "
+            f"sum {scaled.sum():.3g}, above {tolerance:.3g} on {where.size} of {problem.N} intervals "
+            f"between t = {t[where[0]]:.4g} and {t[where[-1] + 1]:.4g} s")
+
+
+def _violation_summary(problem: Problem, t: np.ndarray, rows: ElasticRows, tolerance: float) -> str:
+    """Describe the nonconvex constraints' violation the returned iterate still has: which, where, when."""
+    if rows.largest <= tolerance:
+        return f"the nonconvex constraints hold (scaled violations <= {tolerance:.3g})"
+    r = int(np.argmax(rows.value))
+    names = constraint_names(problem)
+    dt = t[1] - t[0]
+    where = "at node" if float(rows.position[r]).is_integer() else "between nodes, in interval"
+    place = int(rows.position[r]) if where == "at node" else int(rows.interval[r])
+    count = int(np.sum(rows.value > tolerance))
+    return (f"violated constraint: largest {rows.value[r]:.3g} (scaled) of '{names[rows.name[r]]}' {where} {place} "
+            f"(t = {rows.position[r] * dt:.4g} s), above {tolerance:.3g} at {count} of {rows.value.size} points")
+
+
+def _between_node_excess(problem: Problem, simulation: Simulation, tolerance: float) -> str:
+    """The constraints the dense re-simulation violates beyond ``tolerance`` (scaled), with their largest
+    violations and times; an empty string when there are none."""
+    excess = []
+    for name, value, when, size in zip(problem.path_names, simulation.path_violation, simulation.path_violation_time,
+                                       problem.path_scale, strict=True):
+        if value > tolerance * size:
+            excess.append(f"'{name}' by {value:.3g} at t = {when:.6g} s")
+    for j, (value, when) in enumerate(zip(simulation.bound_violation, simulation.bound_violation_time,
+                                          strict=True)):
+        if value > tolerance * problem.x_scale[j]:
+            unit = f" {problem.state_units[j]}" if problem.state_units[j] else ""
+            excess.append(f"bound of {problem.state_names[j]!r} by {value:.3g}{unit} at t = {when:.6g} s")
+    return "; ".join(excess)
+
+
+def _infeasibility_stalled(trace: list[tuple[float, float]], tolerance: float, window: int = 10) -> bool:
+    """True when each of the last ``window`` subproblems needed virtual control or buffers beyond
+    ``tolerance`` and the reference's infeasibility (its largest scaled defect or violation) stayed above
+    ``tolerance`` without halving over them: the constraints cannot be met.
+
+    ``trace`` holds, per solved subproblem, what it needed and the infeasibility of the reference after it."""
+    if len(trace) < window:
+        return False
+    recent = trace[-window:]
+    now, then = recent[-1][1], recent[0][1]
+    return all(needed > tolerance for needed, _ in recent) and now > tolerance and now > 0.5 * then
+
+
+def _record(iteration: int, candidate: SubproblemSolution, merit: float, defect: float, violation: float,
+            weight: float, rho: float, accepted: bool) -> Iterate:
+    solved = candidate.solved
+    virtual = float(np.max(np.abs(candidate.virtual))) if solved else math.nan
+    buffer = float(np.max(candidate.buffers, initial=0.0)) if solved else math.nan
+    return Iterate(iteration=iteration, merit=merit, model_cost=candidate.cost,
+                   virtual_control=virtual, defect=defect, step=candidate.step,
+                   trust_weight=weight, rho=rho, accepted=accepted,
+                   solver_time=candidate.solver_time, subproblem_status=candidate.status,
+                   multiplier=candidate.multiplier, constraint_violation=violation, buffer=buffer)

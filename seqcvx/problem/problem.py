@@ -1,0 +1,650 @@
+"""The :class:`Problem`: an optimal-control problem on a uniform zero-order-hold grid.
+
+The horizon is fixed or free (a pair ``(T_min, T_max)``); static design parameters, constant
+over the horizon, may enter the dynamics; nonconvex path constraints ``g(x, u) <= 0`` are
+linearised like the dynamics, at the nodes and, with ``between_nodes=True``, between them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..errors import DynamicsError, ProblemDefinitionError
+from .complex_step import complex_step_jacobians, complex_step_value_and_jacobians
+from .validation import bounds, count, labels, scale, vector
+from .validation import horizon as parse_horizon
+
+__all__ = ["Problem"]
+
+Dynamics = Callable[..., np.ndarray]
+Jacobians = Callable[..., tuple[np.ndarray, ...]]
+Objective = Callable[..., cp.Expression]
+Constraints = Callable[..., Sequence[cp.Constraint]]
+
+#: Default number of Runge-Kutta steps over the whole horizon (spread over the intervals).
+_RK_STEPS_PER_HORIZON = 800
+
+
+class Problem:
+    """A continuous-time optimal-control problem, discretised on N uniform ZOH intervals.
+
+    The dynamics and the path constraints are nonlinear and linearised by
+    :func:`~seqcvx.solve`; the objective and the other constraints must be convex in
+    the node variables, written with cvxpy.  The validated parameters are kept as
+    attributes of the same name (``x0`` as a float array; the normalised ones are
+    listed under Attributes); :meth:`node_times` gives the grid.
+
+    Parameters
+    ----------
+    dynamics : callable
+        ``f(x, u) -> dx/dt`` (``f(x, u, p)`` with static parameters), vectorised over a
+        leading axis: ``x`` of shape ``(K, n_x)``, ``u`` of shape ``(K, n_u)`` and ``p`` of
+        shape ``(K, n_p)`` give shape ``(K, n_x)``, in physical time also when the final
+        time is free.  Without ``jacobians`` it must also accept complex arrays (it is
+        differentiated by complex step: use ``numpy`` arithmetic, not ``abs`` or ``maximum``).
+    x0 : array_like, shape (n_x,)
+        Initial state, fixed.
+    n_u : int
+        Number of controls.
+    horizon : float or (float, float)
+        Duration T of the problem [s], the grid being ``t_k = k T / N``; or a pair
+        ``(T_min, T_max)``, ``0 < T_min <= T_max``, that makes the final time a decision
+        variable within those bounds (time dilation on the fixed normalised grid).
+    N : int
+        Number of zero-order-hold intervals (N + 1 nodes).
+    objective : callable
+        ``objective(X, U) -> cvxpy scalar expression`` to minimise, convex, where
+        ``X`` is a cvxpy expression of shape ``(N + 1, n_x)`` (states at the
+        nodes) and ``U`` one of shape ``(N, n_u)`` (the controls).  With a free
+        final time it is called as ``objective(X, U, T)``, ``T`` a cvxpy scalar in
+        seconds; with parameters ``P`` (a cvxpy vector of shape ``(n_p,)``) comes last:
+        ``objective(X, U, P)`` or ``objective(X, U, T, P)``.
+    constraints : callable, optional
+        ``constraints(X, U) -> list of cvxpy constraints``, convex; called with the same
+        arguments as ``objective``.
+    jacobians : callable, optional
+        ``jacobians(x, u) -> (A, B)`` with ``A`` of shape ``(K, n_x, n_x)`` and
+        ``B`` of shape ``(K, n_x, n_u)``: the partial derivatives of ``f``; with
+        parameters ``jacobians(x, u, p) -> (A, B, C)``, ``C = df/dp`` of shape
+        ``(K, n_x, n_p)``.  Complex-step differentiation is used when omitted.
+    x_bounds, u_bounds : pair of array_like, optional
+        ``(lower, upper)`` bounds, shape ``(n_x,)`` and ``(n_u,)``; ``±inf`` for
+        none.  State bounds hold at the nodes 1..N (and between them with
+        ``between_nodes``); the re-simulation also reports them between nodes.
+    x_scale, u_scale : array_like, optional
+        Typical magnitudes of the states and controls, shape ``(n_x,)`` and
+        ``(n_u,)``.  The subproblem works in ``x / x_scale``; the trust region
+        and defect tolerances are measured in these units.  By default the
+        largest finite bound magnitude, else 1.
+    initial_guess : array_like, pair, dict or Result, optional
+        Default starting point for :func:`~seqcvx.solve` (see its ``initial_guess``).
+        By default, controls at the middle of their bounds (0 where unbounded), the
+        parameters at the middle of theirs, the final time at the middle of
+        ``horizon``, and the states by forward simulation.
+    substeps : int, optional
+        Runge-Kutta 4 steps per interval for the nonlinear flow (even, >= 2).
+        By default ``max(2, 2 * ceil(400 / N))`` (about 800 steps over the horizon).
+    path_constraints : callable, optional
+        ``g(x, u) -> (K, n_g)`` (``g(x, u, p)`` with parameters), vectorised like the
+        dynamics, feasible where every component is ``<= 0``; nonconvex constraints
+        (keep-out zones, a thrust lower bound).  They are imposed at the N + 1 points
+        ``(x_k, u_k)``, k = 0..N-1, and ``(x_N, u_{N-1})`` — every node with the
+        control of the interval that starts there (the last node with the last
+        control) — so a state-only constraint holds at every node and a mixed or
+        control-only one on every interval; with ``between_nodes`` also inside every
+        interval.  Each iteration linearises them about the reference with a
+        non-negative buffer under the exact L1 penalty.  Differentiated by complex step
+        unless ``path_jacobians`` is given.
+    path_jacobians : callable, optional
+        ``path_jacobians(x, u) -> (G_x, G_u)`` of shapes ``(K, n_g, n_x)`` and
+        ``(K, n_g, n_u)`` (with parameters ``(G_x, G_u, G_p)``, ``G_p`` of shape
+        ``(K, n_g, n_p)``).
+    path_names : sequence of str, optional
+        A name for each component of ``path_constraints`` (messages, the re-simulation's
+        report); by default ``g[0], g[1], ...``.
+    path_scale : array_like, optional
+        Typical change of each path constraint, shape ``(n_g,)``: violations are measured
+        in ``g / path_scale``.  By default the largest change of ``g_j`` per scaled unit of
+        the states, controls and parameters, at ``x0`` with the default controls (1 where
+        that is 0).
+    between_nodes : bool
+        Also impose the state bounds and the path constraints at every Runge-Kutta
+        substep inside each interval, and at the points between nodes where the
+        converged trajectory's dense re-simulation violates them most; success then also
+        needs the dense re-simulation within the tolerance between nodes.
+    n_p : int
+        Number of static design parameters (decision variables constant over the
+        horizon that enter the dynamics), default 0.
+    p_bounds : pair of array_like, optional
+        ``(lower, upper)`` bounds of the parameters, shape ``(n_p,)`` each.
+    p_scale : array_like, optional
+        Typical magnitudes of the parameters, shape ``(n_p,)``; by default from the bounds.
+    state_names, control_names, parameter_names : sequence of str, optional
+        Labels used in plots, logs and messages; by default ``x[0], x[1], ...``,
+        ``u[0], ...`` and ``p[0], ...``.
+    state_units, control_units, parameter_units : sequence of str, optional
+        Units used in plot labels.
+    name : str, optional
+        Name of the problem.
+
+    Attributes
+    ----------
+    n_x : int
+        Number of states, the length of ``x0``.
+    n_g : int
+        Number of path constraints (0 without them).
+    free_final_time : bool
+        Whether ``horizon`` was a pair.
+    final_time_bounds : (float, float)
+        ``(T_min, T_max)``; both equal to ``horizon`` when it is fixed.
+    x_bounds, u_bounds, p_bounds : tuple of (ndarray, ndarray)
+        The validated ``(lower, upper)`` bounds, shapes ``(n_x,)``, ``(n_u,)``, ``(n_p,)``,
+        ``-inf``/``inf`` where there are none.
+    x_scale, u_scale, p_scale : ndarray
+        The scales in use, shapes ``(n_x,)``, ``(n_u,)``, ``(n_p,)`` (given or by default).
+    final_time_scale : float
+        The scale of a free final time, ``T_max``.
+    path_scale : ndarray, shape (n_g,)
+        The path constraints' scales in use.
+    substeps : int
+        Runge-Kutta 4 steps per interval in use (given or by default).
+    state_names, control_names, parameter_names, path_names : tuple of str
+        Labels: the given ones, by default ``("x[0]", "x[1]", ...)``, ``("u[0]", ...)``, ``("p[0]", ...)``,
+        ``("g[0]", ...)``.
+    state_units, control_units, parameter_units : tuple of str
+        Units; empty strings by default.
+    """
+
+    def __init__(
+        self,
+        dynamics: Dynamics,
+        x0: Any,
+        *,
+        n_u: int,
+        horizon: float | tuple[float, float],
+        N: int,
+        objective: Objective,
+        constraints: Constraints | None = None,
+        jacobians: Jacobians | None = None,
+        x_bounds: Any = None,
+        u_bounds: Any = None,
+        x_scale: Any = None,
+        u_scale: Any = None,
+        initial_guess: Any = None,
+        substeps: int | None = None,
+        path_constraints: Dynamics | None = None,
+        path_jacobians: Jacobians | None = None,
+        path_names: Sequence[str] | None = None,
+        path_scale: Any = None,
+        between_nodes: bool = False,
+        n_p: int = 0,
+        p_bounds: Any = None,
+        p_scale: Any = None,
+        state_names: Sequence[str] | None = None,
+        control_names: Sequence[str] | None = None,
+        parameter_names: Sequence[str] | None = None,
+        state_units: Sequence[str] | None = None,
+        control_units: Sequence[str] | None = None,
+        parameter_units: Sequence[str] | None = None,
+        name: str = "problem",
+    ) -> None:
+        for label, function in (("dynamics", dynamics), ("objective", objective), ("constraints", constraints),
+                                ("jacobians", jacobians), ("path_constraints", path_constraints),
+                                ("path_jacobians", path_jacobians)):
+            if function is not None and not callable(function):
+                raise ProblemDefinitionError(f"'{label}' must be callable, got {function!r}.")
+        if dynamics is None or objective is None:
+            raise ProblemDefinitionError("'dynamics' and 'objective' must be callable.")
+        if path_jacobians is not None and path_constraints is None:
+            raise ProblemDefinitionError("'path_jacobians' needs 'path_constraints'.")
+        if not isinstance(between_nodes, (bool, np.bool_)):
+            raise ProblemDefinitionError(f"'between_nodes' must be True or False, got {between_nodes!r}.")
+        x0 = np.asarray(x0, dtype=float)
+        if x0.ndim != 1 or x0.size == 0:
+            raise ProblemDefinitionError(f"'x0' must only have one dimension, got shape {x0.shape}.")
+        if not np.all(np.isfinite(x0)):
+            raise ProblemDefinitionError(f"'x0' must be finite, got {x0}.")
+        self.n_u = count(n_u, "n_u", 1)
+        self.N = count(N, "N", 1)
+        self.n_p = count(n_p, "n_p", 0)
+        low, high, self.free_final_time = parse_horizon(horizon)
+        self.final_time_bounds = (low, high)
+        self.horizon = (low, high) if self.free_final_time else low
+        self.final_time_scale = high
+        if substeps is None:
+            substeps = max(2, 2 * math.ceil(_RK_STEPS_PER_HORIZON / (2 * self.N)))
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) \
+                or substeps < 2 or substeps % 2:
+            raise ProblemDefinitionError(f"'substeps' must be an even integer >= 2, got {substeps!r}.")
+
+        self.dynamics = dynamics
+        self.x0 = x0
+        self.n_x = x0.size
+        self.objective = objective
+        self.constraints = constraints
+        self.jacobians = jacobians
+        self.x_bounds = bounds(x_bounds, "x_bounds", self.n_x)
+        self.u_bounds = bounds(u_bounds, "u_bounds", self.n_u)
+        self.p_bounds = bounds(p_bounds, "p_bounds", self.n_p)
+        outside = np.flatnonzero((x0 < self.x_bounds[0]) | (x0 > self.x_bounds[1]))
+        if outside.size:
+            raise ProblemDefinitionError(f"'x0' violates 'x_bounds' at state {outside[0]}: {x0[outside[0]]}.")
+        self.x_scale = scale(x_scale, "x_scale", self.x_bounds)
+        self.u_scale = scale(u_scale, "u_scale", self.u_bounds)
+        self.p_scale = scale(p_scale, "p_scale", self.p_bounds)
+        self.initial_guess = initial_guess
+        self.substeps = int(substeps)
+        self.between_nodes = bool(between_nodes)
+        self.state_names = labels(state_names, "state_names", self.n_x, "x")
+        self.control_names = labels(control_names, "control_names", self.n_u, "u")
+        self.parameter_names = labels(parameter_names, "parameter_names", self.n_p, "p")
+        self.state_units = labels(state_units, "state_units", self.n_x, None)
+        self.control_units = labels(control_units, "control_units", self.n_u, None)
+        self.parameter_units = labels(parameter_units, "parameter_units", self.n_p, None)
+        self.name = str(name)
+        self._check_dynamics()
+        self.path_constraints = path_constraints
+        self.path_jacobians = path_jacobians
+        self.n_g = 0 if path_constraints is None else self._probe_path_constraints()
+        self.path_names = labels(path_names, "path_names", self.n_g, "g")
+        self.path_scale = self._path_scale(path_scale)
+
+    # -- the grid ----------------------------------------------------------------------------
+
+    @property
+    def dt(self) -> float:
+        """Interval length T / N [s] of a fixed horizon (see :meth:`node_times` for a free one)."""
+        return self._fixed_horizon("dt") / self.N
+
+    @property
+    def t(self) -> np.ndarray:
+        """Node times of a fixed horizon, shape (N + 1,) [s] (see :meth:`node_times` for a free one)."""
+        return self.node_times()
+
+    def node_times(self, final_time: float | None = None) -> np.ndarray:
+        """Node times ``t_k = k T / N`` [s].
+
+        Parameters
+        ----------
+        final_time : float, optional
+            T; needed when the final time is free, else the fixed horizon.
+
+        Returns
+        -------
+        ndarray, shape (N + 1,)
+        """
+        T = self._fixed_horizon("node_times()") if final_time is None else float(final_time)
+        return np.linspace(0.0, T, self.N + 1)
+
+    def _fixed_horizon(self, what: str) -> float:
+        if self.free_final_time:
+            raise ProblemDefinitionError(
+                f"the final time of {self.name!r} is free: {what} needs it (use node_times(final_time), "
+                "or the solution's Result.t and Result.final_time).")
+        return self.final_time_bounds[0]
+
+    # -- default guesses ---------------------------------------------------------------------
+
+    def default_controls(self) -> np.ndarray:
+        """Controls at the middle of their bounds, the same on every interval.
+
+        An infinite bound is replaced by 0 (or by the finite bound, if that lies beyond 0):
+        bounds ``(-inf, inf)`` give 0, ``(-inf, 5)`` give 2.5 and ``(-inf, -3)`` give -3.
+
+        Returns
+        -------
+        ndarray, shape (N, n_u)
+        """
+        return np.tile(_middle(self.u_bounds), (self.N, 1))
+
+    def default_parameters(self) -> np.ndarray:
+        """Parameters at the middle of their bounds (as :meth:`default_controls` does for controls).
+
+        Returns
+        -------
+        ndarray, shape (n_p,)
+        """
+        return _middle(self.p_bounds)
+
+    def default_final_time(self) -> float:
+        """The middle of ``final_time_bounds`` (the horizon itself when it is fixed).
+
+        Returns
+        -------
+        float
+        """
+        return 0.5 * (self.final_time_bounds[0] + self.final_time_bounds[1])
+
+    # -- the user's functions ----------------------------------------------------------------
+
+    def _arguments(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None) -> tuple[np.ndarray, ...]:
+        """The arguments of the user's functions: ``(x, u)``, or ``(x, u, p)`` with parameters."""
+        if not self.n_p:
+            return (x, u)
+        if p is None:
+            p = np.tile(self.default_parameters(), (x.shape[0], 1))
+        return (x, u, p)
+
+    def f(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *, checked: bool = True) -> np.ndarray:
+        """Evaluate the dynamics, checking the shape and finiteness of the result.
+
+        Parameters
+        ----------
+        x : ndarray, shape (K, n_x)
+            States, one evaluation per row.
+        u : ndarray, shape (K, n_u)
+            Controls, one evaluation per row.
+        p : ndarray, shape (K, n_p), optional
+            Parameters (ignored without them; the defaults when omitted).
+        checked : bool
+            Check the result (False: the caller checks what it computes from it).
+
+        Returns
+        -------
+        ndarray, shape (K, n_x)
+            ``dx/dt`` at each row.
+
+        Raises
+        ------
+        DynamicsError
+            If ``dynamics`` returns the wrong shape or a non-finite value.
+        """
+        value = self.dynamics(*self._arguments(x, u, p))
+        try:
+            dx = np.asarray(value)
+        except ValueError as exc:  # a list of entries of different shapes
+            shapes = [np.shape(item) for item in value] if isinstance(value, (list, tuple)) else "?"
+            raise DynamicsError(
+                f"'dynamics' returned a {type(value).__name__} numpy cannot make into one array of shape "
+                f"{x.shape} (entries of shapes {shapes}): every entry must hold one value per row of x, "
+                f"e.g. np.zeros(len(x)) rather than 0.0.") from exc
+        if not checked:
+            return dx
+        if dx.shape != x.shape:
+            raise DynamicsError(
+                f"'dynamics' returned shape {dx.shape} for x of shape {x.shape}; "
+                f"expected {x.shape} (vectorised over the leading axis).")
+        if not np.iscomplexobj(dx):
+            bad = ~np.isfinite(dx)
+            if bad.any():
+                k, j = np.argwhere(bad)[0]
+                raise DynamicsError(
+                    f"'dynamics' returned {dx[k, j]} for state {j} ({self.state_names[j]!r}) "
+                    f"at row {k} of the batch (x={x[k]}, u={u[k]}).")
+        return dx
+
+    def jac(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *,
+            checked: bool = True) -> tuple[np.ndarray, ...]:
+        """Partial derivatives of the dynamics, from ``jacobians`` or by complex step.
+
+        Parameters
+        ----------
+        x : ndarray, shape (K, n_x)
+            States, one evaluation per row.
+        u : ndarray, shape (K, n_u)
+            Controls, one evaluation per row.
+        p : ndarray, shape (K, n_p), optional
+            Parameters (ignored without them; the defaults when omitted).
+        checked : bool
+            Check the results' shapes and finiteness (False: the caller checks what it
+            computes from them).
+
+        Returns
+        -------
+        A : ndarray, shape (K, n_x, n_x)
+            ``df/dx``.
+        B : ndarray, shape (K, n_x, n_u)
+            ``df/du``.
+        C : ndarray, shape (K, n_x, n_p)
+            ``df/dp``; returned only when the problem has parameters.
+        """
+        arguments = self._arguments(x, u, p)
+        if self.jacobians is None:
+            return tuple(complex_step_jacobians(
+                lambda *z: self.f(*z[:2], *z[2:], checked=checked), arguments, label="dynamics",
+                output_names=[f"state {j} ({name!r})" for j, name in enumerate(self.state_names)], checked=checked))
+        names = ("A", "B", "C")[: len(arguments)]
+        shapes = [(x.shape[0], self.n_x, a.shape[1]) for a in arguments]
+        return _checked_jacobians(self.jacobians(*arguments), "jacobians", names, shapes, checked)
+
+    def f_and_jac(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *,
+                  checked: bool = True) -> tuple[np.ndarray, ...]:
+        """The dynamics and their partial derivatives together: :meth:`f`, then :meth:`jac`.
+
+        By complex step, unchecked, the values come from the derivatives' own evaluation (one
+        call of ``dynamics`` instead of two).
+
+        Parameters
+        ----------
+        x : ndarray, shape (K, n_x)
+            States, one evaluation per row.
+        u : ndarray, shape (K, n_u)
+            Controls, one evaluation per row.
+        p : ndarray, shape (K, n_p), optional
+            Parameters (ignored without them; the defaults when omitted).
+        checked : bool
+            Check the results (see :meth:`f` and :meth:`jac`).
+
+        Returns
+        -------
+        dx : ndarray, shape (K, n_x)
+        A : ndarray, shape (K, n_x, n_x)
+        B : ndarray, shape (K, n_x, n_u)
+        C : ndarray, shape (K, n_x, n_p)
+            Returned only when the problem has parameters.
+        """
+        if checked or self.jacobians is not None:
+            return (self.f(x, u, p, checked=checked), *self.jac(x, u, p, checked=checked))
+        arguments = self._arguments(x, u, p)
+        value, jacobians = complex_step_value_and_jacobians(
+            lambda *z: self.f(*z[:2], *z[2:], checked=False), arguments, label="dynamics",
+            output_names=self.state_names, checked=False)
+        return (value, *jacobians)
+
+    def path(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *,
+             checked: bool = True) -> np.ndarray:
+        """Evaluate the path constraints ``g`` (feasible where ``<= 0``).
+
+        Parameters
+        ----------
+        x : ndarray, shape (K, n_x)
+            States, one evaluation per row.
+        u : ndarray, shape (K, n_u)
+            Controls, one evaluation per row.
+        p : ndarray, shape (K, n_p), optional
+            Parameters (ignored without them; the defaults when omitted).
+        checked : bool
+            Check the shape and finiteness of the result.
+
+        Returns
+        -------
+        ndarray, shape (K, n_g)
+        """
+        g = np.asarray(self.path_constraints(*self._arguments(x, u, p)))
+        if checked:
+            _check_path_values(g, x.shape[0], self.n_g, self.path_names)
+        return g
+
+    def path_jac(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *,
+                 checked: bool = True) -> tuple[np.ndarray, ...]:
+        """Partial derivatives of the path constraints, from ``path_jacobians`` or by complex step.
+
+        Parameters
+        ----------
+        x : ndarray, shape (K, n_x)
+            States, one evaluation per row.
+        u : ndarray, shape (K, n_u)
+            Controls, one evaluation per row.
+        p : ndarray, shape (K, n_p), optional
+            Parameters (ignored without them; the defaults when omitted).
+        checked : bool
+            Check the results' shapes and finiteness.
+
+        Returns
+        -------
+        G_x : ndarray, shape (K, n_g, n_x)
+        G_u : ndarray, shape (K, n_g, n_u)
+        G_p : ndarray, shape (K, n_g, n_p)
+            Returned only when the problem has parameters.
+        """
+        arguments = self._arguments(x, u, p)
+        if self.path_jacobians is None:
+            return tuple(complex_step_jacobians(
+                lambda *z: self.path(*z[:2], *z[2:], checked=checked), arguments, label="path_constraints",
+                output_names=[f"constraint {j} ({name!r})" for j, name in enumerate(self.path_names)],
+                checked=checked))
+        names = ("G_x", "G_u", "G_p")[: len(arguments)]
+        shapes = [(x.shape[0], self.n_g, a.shape[1]) for a in arguments]
+        return _checked_jacobians(self.path_jacobians(*arguments), "path_jacobians", names, shapes, checked)
+
+    # -- checks at construction --------------------------------------------------------------
+
+    def _probe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A batch of ``max(n_x, n_u, n_p) + 1`` rows at ``x0`` with the default controls and parameters:
+        as many rows as no input has entries, so that a function written for one state (``x[0]`` meaning
+        the first state) cannot pass by chance."""
+        K = max(self.n_x, self.n_u, self.n_p) + 1
+        return (np.tile(self.x0, (K, 1)), self.default_controls()[:1].repeat(K, axis=0),
+                np.tile(self.default_parameters(), (K, 1)))
+
+    def _check_dynamics(self) -> None:
+        """Call the dynamics (and Jacobians) once on the probe batch to check them.
+
+        If a call fails but the same function works on one state, it is not vectorised: that is a
+        :class:`DynamicsError`, chained to the failure.  Any other failure gets a note giving the
+        shapes of the call and of the result expected.
+        """
+        x, u, p = self._probe()
+        K, sizes = x.shape[0], self._input_sizes()
+        label = "jacobians" if self.jacobians is not None else "dynamics (complex step)"
+        matrices = " and ".join(f"{name} of shape {(K, self.n_x, size)}"
+                                for name, size in zip("ABC"[: len(sizes)], sizes, strict=True))
+        inputs = self._batch_inputs(K)
+        for name, check, expected in (("dynamics", self.f, f"shape {x.shape}"), (label, self.jac, matrices)):
+            try:
+                check(x, u, p)
+            except Exception as exc:
+                single = self._on_one_state(name)
+                if single:
+                    one = ", ".join(f"{v} of shape ({size},)" for v, size in zip("xup"[: len(sizes)], sizes,
+                                                                                  strict=True))
+                    raise DynamicsError(
+                        f"'{name}' is not vectorised: on one state ({one}) it returns {single}, but on a batch "
+                        f"of {K} ({inputs}, one evaluation per row) it failed ({type(exc).__name__}: "
+                        f"{str(exc).rstrip('.')}). It must return {expected}: index the columns (x[:, 0], "
+                        f"not x[0]) so that each row of x gives one row of the result (np.stack([...], axis=1) "
+                        f"builds it).") from exc
+                exc.add_note(f"seqcvx: raised while Problem() checked '{name}' on a batch of {K}: {inputs} (each "
+                             f"row x0 and the default controls), expecting {expected}")
+                raise
+
+    def _input_sizes(self) -> list[int]:
+        """The widths of the user's functions' inputs: n_x, n_u and, with parameters, n_p."""
+        return [self.n_x, self.n_u] + ([self.n_p] if self.n_p else [])
+
+    def _batch_inputs(self, K: int) -> str:
+        """The user's functions' inputs on a batch of ``K`` rows, as text: ``x of shape (K, n_x), u of ...``."""
+        sizes = self._input_sizes()
+        return ", ".join(f"{v} of shape {(K, size)}" for v, size in zip("xup"[: len(sizes)], sizes, strict=True))
+
+    def _on_one_state(self, name: str) -> str:
+        """The shapes the user's ``name`` ("dynamics" or "jacobians") returns on one state (``x0``, shape
+        (n_x,)) if they are what one row should give, as text; else an empty string."""
+        function = {"dynamics": self.dynamics, "jacobians": self.jacobians}.get(name)
+        sizes = self._input_sizes()
+        titles, expected = (("shape ",), [(self.n_x,)]) if name == "dynamics" else \
+            ([f"{m} of shape " for m in "ABC"[: len(sizes)]], [(self.n_x, size) for size in sizes])
+        try:
+            value = function(*self._arguments(self.x0.copy(), self.default_controls()[0], self.default_parameters()))
+            shapes = [np.shape(value)] if name == "dynamics" else [np.shape(m) for m in value]
+        except Exception:  # noqa: BLE001 - it fails on one state too (or is absent): not a vectorisation problem
+            return ""
+        if shapes != expected:
+            return ""
+        return " and ".join(f"{title}{shape}" for title, shape in zip(titles, shapes, strict=True))
+
+    def _probe_path_constraints(self) -> int:
+        """Call the path constraints once on the probe batch; the number of components."""
+        x, u, p = self._probe()
+        K = x.shape[0]
+        try:
+            g = np.asarray(self.path_constraints(*self._arguments(x, u, p)))
+        except Exception as exc:
+            exc.add_note(f"seqcvx: raised while Problem() checked 'path_constraints' on a batch of {K}: "
+                         f"{self._batch_inputs(K)} (each row x0 and the default controls), expecting shape ({K}, n_g)")
+            raise
+        if g.ndim != 2 or g.shape[0] != K or g.shape[1] < 1:
+            raise DynamicsError(
+                f"'path_constraints' returned shape {g.shape} for x of shape {x.shape}; expected ({K}, n_g): one "
+                "row per evaluation, one column per constraint (for a single constraint return g[:, None]).")
+        self.n_g = g.shape[1]
+        self.path_names = labels(None, "path_names", self.n_g, "g")
+        _check_path_values(g, K, self.n_g, self.path_names)
+        self.path_jac(x, u, p)
+        return self.n_g
+
+    def _path_scale(self, value: Any) -> np.ndarray:
+        """The given ``path_scale``, or the largest change of each g_j per scaled unit at the probe."""
+        if value is not None:
+            result = vector(value, "path_scale", self.n_g)
+            if not np.all(np.isfinite(result) & (result > 0)):
+                raise ProblemDefinitionError(f"'path_scale' must be finite and positive, got {result}.")
+            return result
+        if not self.n_g:
+            return np.zeros(0)
+        x, u, p = self._probe()
+        derivatives = self.path_jac(x, u, p)
+        scales = (self.x_scale, self.u_scale, self.p_scale)
+        change = np.max([np.max(np.abs(G * s[None, None, :]), axis=(0, 2), initial=0.0)
+                         for G, s in zip(derivatives, scales, strict=False)], axis=0)
+        return np.where(change > 0, change, 1.0)
+
+    def __repr__(self) -> str:
+        return (f"Problem({self.name!r}, n_x={self.n_x}, n_u={self.n_u}, N={self.N}, "
+                f"horizon={self.horizon})")
+
+
+def _middle(limits: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The middle of each ``(lower, upper)`` pair, infinite bounds replaced by 0 or the finite bound."""
+    lower, upper = limits
+    low = np.where(np.isfinite(lower), lower, np.minimum(upper, 0.0))
+    high = np.where(np.isfinite(upper), upper, np.maximum(lower, 0.0))
+    return np.where(np.isfinite(low) & np.isfinite(high), 0.5 * (low + high), 0.0)
+
+
+def _checked_jacobians(values: Any, label: str, names: Sequence[str], shapes: Sequence[tuple[int, ...]],
+                       checked: bool) -> tuple[np.ndarray, ...]:
+    """The user's Jacobians as float arrays, their count, shapes and finiteness checked when ``checked``."""
+    try:
+        matrices = tuple(np.asarray(m, dtype=float) for m in values)
+    except TypeError:
+        raise DynamicsError(f"'{label}' must return a tuple ({', '.join(names)}).") from None
+    if not checked:
+        return matrices
+    if len(matrices) != len(names):
+        raise DynamicsError(f"'{label}' returned {len(matrices)} arrays; expected {len(names)}: "
+                            f"({', '.join(names)}).")
+    for name, matrix, shape in zip(names, matrices, shapes, strict=True):
+        if matrix.shape != shape:
+            raise DynamicsError(f"'{label}' returned {name} of shape {matrix.shape}; expected {shape}.")
+        if not np.all(np.isfinite(matrix)):
+            raise DynamicsError(f"'{label}' returned a non-finite entry in {name}.")
+    return matrices
+
+
+def _check_path_values(g: np.ndarray, K: int, n_g: int, names: Sequence[str]) -> None:
+    """Raise :class:`DynamicsError` unless ``g`` has shape ``(K, n_g)`` and (if real) finite entries."""
+    if g.shape != (K, n_g):
+        raise DynamicsError(f"'path_constraints' returned shape {g.shape}; expected ({K}, {n_g}) "
+                            "(one row per evaluation, one column per constraint).")
+    if not np.iscomplexobj(g):
+        bad = ~np.isfinite(g)
+        if bad.any():
+            k, j = np.argwhere(bad)[0]
+            raise DynamicsError(f"'path_constraints' returned {g[k, j]} for constraint {j} ({names[j]!r}) "
+                                f"at row {k} of the batch.")

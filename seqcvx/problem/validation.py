@@ -1,0 +1,191 @@
+"""Validation of the arguments of a :class:`~seqcvx.Problem`: vectors, bounds, scales, labels, counts.
+
+Every function returns the validated value or raises :class:`~seqcvx.ProblemDefinitionError`
+with a message that names the argument and says what was expected.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..errors import ProblemDefinitionError
+
+__all__ = ["vector", "bounds", "scale", "labels", "count", "horizon"]
+
+
+def vector(value: Any, name: str, size: int) -> np.ndarray:
+    """``value`` as a float vector of length ``size`` (a scalar is repeated).
+
+    Parameters
+    ----------
+    value : array_like
+        The vector, shape ``(size,)``, or a scalar.
+    name : str
+        The argument's name, for the message.
+    size : int
+        The expected length.
+
+    Returns
+    -------
+    ndarray, shape (size,)
+    """
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ProblemDefinitionError(f"'{name}' must be a vector of {size} numbers, got {value!r}.") from None
+    if array.ndim == 0:
+        array = np.full(size, float(array))
+    if array.shape != (size,):
+        raise ProblemDefinitionError(f"'{name}' must have shape ({size},), got {array.shape}.")
+    return array
+
+
+def bounds(value: Any, name: str, size: int) -> tuple[np.ndarray, np.ndarray]:
+    """A ``(lower, upper)`` pair of vectors; ``None`` means unbounded.
+
+    Parameters
+    ----------
+    value : pair of array_like or None
+        Lower and upper bounds, each of shape ``(size,)`` (or a scalar); ``-inf``/``inf`` for none.
+    name : str
+        The argument's name, for the message.
+    size : int
+        The number of bounded quantities.
+
+    Returns
+    -------
+    lower, upper : ndarray, shape (size,)
+    """
+    if value is None:
+        return np.full(size, -np.inf), np.full(size, np.inf)
+    try:
+        lower, upper = value
+    except (TypeError, ValueError):
+        raise ProblemDefinitionError(f"'{name}' must be a pair (lower, upper).") from None
+    lower = vector(lower, f"{name}[0]", size)
+    upper = vector(upper, f"{name}[1]", size)
+    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)):
+        raise ProblemDefinitionError(f"'{name}' must not contain NaN (use -inf/inf for no bound).")
+    bad = np.flatnonzero(lower > upper)
+    if bad.size:
+        j = bad[0]
+        raise ProblemDefinitionError(f"'{name}' has lower > upper at index {j}: {lower[j]} > {upper[j]}.")
+    return lower, upper
+
+
+def scale(value: Any, name: str, limits: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """A positive scale vector; by default the largest finite bound magnitude, else 1.
+
+    Parameters
+    ----------
+    value : array_like or None
+        Typical magnitudes, shape ``(n,)``; None for the default.
+    name : str
+        The argument's name, for the message.
+    limits : (ndarray, ndarray)
+        The validated bounds of the same quantities, shapes ``(n,)``.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    lower, upper = limits
+    if value is None:
+        magnitude = np.fmax(np.where(np.isfinite(lower), np.abs(lower), 0.0),
+                            np.where(np.isfinite(upper), np.abs(upper), 0.0))
+        return np.where(magnitude > 0, magnitude, 1.0)
+    result = vector(value, name, lower.size)
+    if not np.all(np.isfinite(result) & (result > 0)):
+        raise ProblemDefinitionError(f"'{name}' must be finite and positive, got {result}.")
+    return result
+
+
+def labels(value: Sequence[str] | None, name: str, size: int, stem: str | None) -> tuple[str, ...]:
+    """``size`` labels, defaulting to ``stem[0], stem[1], ...`` (or empty strings without a stem).
+
+    The brackets keep a default name from reading as another one: ``x[0]`` is the first state,
+    never the initial state ``x0``.
+
+    Parameters
+    ----------
+    value : sequence of str or None
+        The labels.
+    name : str
+        The argument's name, for the message.
+    size : int
+        The number of labels expected.
+    stem : str or None
+        The stem of the default labels; None for empty ones.
+
+    Returns
+    -------
+    tuple of str
+    """
+    if value is None:
+        return tuple("" if stem is None else f"{stem}[{j}]" for j in range(size))
+    result = tuple(str(v) for v in value)
+    if len(result) != size:
+        raise ProblemDefinitionError(f"'{name}' must have {size} entries, got {len(result)}.")
+    return result
+
+
+def count(value: Any, name: str, minimum: int) -> int:
+    """``value`` as an integer >= ``minimum`` (not a bool).
+
+    Parameters
+    ----------
+    value : int
+        The count.
+    name : str
+        The argument's name, for the message.
+    minimum : int
+        The least accepted value.
+
+    Returns
+    -------
+    int
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ProblemDefinitionError(f"'{name}' must be an integer >= {minimum}, got {value!r}.")
+    return int(value)
+
+
+def horizon(value: Any) -> tuple[float, float, bool]:
+    """The horizon: a duration T, or a pair ``(T_min, T_max)`` that makes the final time free.
+
+    Parameters
+    ----------
+    value : float or pair of float
+        ``T > 0``, or ``0 < T_min <= T_max``, all finite [s].
+
+    Returns
+    -------
+    T_min, T_max : float
+        The final time's bounds (equal for a fixed horizon).
+    free : bool
+        Whether a pair was given.
+    """
+    if isinstance(value, (tuple, list, np.ndarray)) and np.ndim(value) == 1:
+        if len(value) != 2:
+            raise ProblemDefinitionError(
+                f"'horizon' must be a duration T or a pair (T_min, T_max), got {len(value)} values.")
+        low, high = (_duration(v, f"horizon[{j}]") for j, v in enumerate(value))
+        if low > high:
+            raise ProblemDefinitionError(f"'horizon' must satisfy T_min <= T_max, got ({low}, {high}).")
+        return low, high, True
+    T = _duration(value, "horizon")
+    return T, T, False
+
+
+def _duration(value: Any, name: str) -> float:
+    try:
+        result = float(value)
+    except (TypeError, ValueError):
+        raise ProblemDefinitionError(f"'{name}' must be a number, got {value!r}.") from None
+    if not (math.isfinite(result) and result > 0):
+        raise ProblemDefinitionError(f"'{name}' must be finite and positive, got {result}.")
+    return result

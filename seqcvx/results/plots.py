@@ -1,0 +1,420 @@
+"""Matplotlib figures of simulations, solutions and convergence histories.
+
+Every function returns a new :class:`matplotlib.figure.Figure`, created
+without pyplot (so nothing is registered with a GUI backend, nothing needs
+closing and ``plt.show()`` is never called); save it with ``fig.savefig(path)``.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+from matplotlib.ticker import MaxNLocator
+
+if TYPE_CHECKING:
+    from ..problem.problem import Problem
+    from ..transcription.simulate import Simulation
+
+__all__ = ["plot_panels", "plot_result", "plot_convergence", "plot_path"]
+
+_BOUND_STYLE = {"color": "0.5", "linestyle": "--", "linewidth": 1.0}
+#: Legends sit to the right of the axes so they never hide a curve.
+_LEGEND = {"loc": "upper left", "bbox_to_anchor": (1.01, 1.0), "fontsize": "small", "borderaxespad": 0.0}
+#: Diameter of the node (and iteration) markers [points].
+_MARKER_SIZE = 3.0
+#: Markers are drawn only if neighbouring ones are this many diameters apart along the axes' width
+#: (on the default 10-inch figure: up to about 120 intervals).
+_MARKER_SPACING = 1.5
+
+
+class _Solution(Protocol):
+    """What the figures read from a solution (a :class:`seqcvx.Result`, solved or loaded).
+
+    Written out here so that this module does not import :mod:`seqcvx.results.result`, which imports it.
+    """
+
+    x: np.ndarray
+    cost: float
+    status: enum.Enum
+    iterations: int
+    history: Sequence
+    simulation: Simulation
+    solver: str
+
+
+def _label(name: str, unit: str) -> str:
+    return f"{name} [{unit}]" if unit else name
+
+
+def _normalise_panels(panels: Sequence[Sequence[str]] | Sequence[str]) -> list[tuple[str, ...]]:
+    """Turn ``panels`` into a list of name tuples; a bare string is a one-name panel."""
+    if isinstance(panels, str):
+        raise ValueError(f"'panels' must be a sequence of panels, e.g. [({panels!r},)], not a string.")
+    result = []
+    for k, panel in enumerate(panels):
+        names = (panel,) if isinstance(panel, str) else tuple(panel)
+        if not names:
+            raise ValueError(f"panel {k} of 'panels' names nothing.")
+        result.append(tuple(str(name) for name in names))
+    if not result:
+        raise ValueError("'panels' must contain at least one panel.")
+    return result
+
+
+def _markers_visible(ax: Axes, count: int) -> bool:
+    """Whether ``count`` markers spread evenly over the width of ``ax`` can be told apart."""
+    width = ax.get_position().width * ax.get_figure().get_figwidth() * 72.0  # points
+    return count <= 1 or width / (count - 1) >= _MARKER_SPACING * _MARKER_SIZE
+
+
+def _legend(ax: Axes) -> None:
+    """The legend to the right of ``ax``, if anything in it has a label."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**_LEGEND)
+
+
+def _draw_bounds(ax: Axes, name: str, lower: float, upper: float) -> None:
+    """Dashed grey horizontal lines at the finite bounds (one legend entry per variable)."""
+    first = True
+    for value in (lower, upper):
+        if math.isfinite(value):
+            ax.axhline(value, label=f"{name} bounds" if first else f"_{name} bound", **_BOUND_STYLE)
+            first = False
+
+
+def _nodes(problem: Problem, x_nodes: np.ndarray | None) -> np.ndarray | None:
+    """``x_nodes`` as a float array of shape (N + 1, n_x), or None; a ValueError for another shape."""
+    if x_nodes is None:
+        return None
+    x_nodes = np.asarray(x_nodes, dtype=float)
+    if x_nodes.shape != (problem.N + 1, problem.n_x):
+        raise ValueError(f"'x_nodes' must have shape ({problem.N + 1}, {problem.n_x}), got {x_nodes.shape}.")
+    return x_nodes
+
+
+def plot_panels(
+    problem: Problem,
+    simulation: Simulation,
+    *,
+    panels: Sequence[Sequence[str]],
+    title: str | None = None,
+    x_nodes: np.ndarray | None = None,
+) -> Figure:
+    """Stacked panels of states and controls against time.
+
+    Controls are drawn as zero-order-hold steps; states as the dense curve of
+    the re-simulation (``simulation.t_fine``, ``simulation.x_fine``), with
+    markers at the nodes when ``x_nodes`` is given and the nodes are far enough
+    apart to be seen (1.5 marker diameters along the axes: up to about N = 120;
+    none at N = 1000, where they would merge into a band over the curve).  Finite
+    bounds from ``problem.x_bounds`` and ``problem.u_bounds`` are dashed grey lines.
+
+    Parameters
+    ----------
+    problem : Problem
+        Supplies names, units, bounds and the node times.
+    simulation : Simulation
+        A re-simulation of ``problem`` (from :func:`~seqcvx.simulate`).
+    panels : sequence of sequence of str
+        One entry per panel, top to bottom, each naming the states and/or
+        controls drawn in it, e.g. ``[("p",), ("i", "omega"), ("x",), ("e",)]``.
+        A bare string is taken as a one-name panel.  Names are looked up among
+        the states first, then the controls.
+    title : str, optional
+        Figure title; defaults to ``problem.name``.
+    x_nodes : ndarray, shape (N + 1, n_x), optional
+        Node states (for example a solution's ``x``) marked on the state curves
+        where the markers can be seen; none by default.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per panel, sharing the time axis.
+
+    Raises
+    ------
+    ValueError
+        If a panel names something that is neither a state nor a control, if
+        ``panels`` is empty, or if the shapes of ``simulation`` or ``x_nodes``
+        do not match ``problem``.
+    """
+    layout = _normalise_panels(panels)
+    states = {name: j for j, name in enumerate(problem.state_names)}
+    controls = {name: j for j, name in enumerate(problem.control_names)}
+    for names in layout:
+        for name in names:
+            if name not in states and name not in controls:
+                raise ValueError(
+                    f"unknown name {name!r} in 'panels': not a state {list(problem.state_names)} "
+                    f"nor a control {list(problem.control_names)}."
+                )
+    t = np.asarray(simulation.t, dtype=float)
+    u = np.asarray(simulation.u, dtype=float)
+    if t.shape != (problem.N + 1,) or u.shape != (problem.N, problem.n_u):
+        raise ValueError(
+            f"'simulation' does not match the problem: t {t.shape} and u {u.shape}, expected "
+            f"({problem.N + 1},) and ({problem.N}, {problem.n_u})."
+        )
+    x_nodes = _nodes(problem, x_nodes)
+
+    fig = Figure(figsize=(10.0, 1.0 + 2.1 * len(layout)))
+    axes = fig.subplots(len(layout), 1, sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    if x_nodes is not None and not _markers_visible(axes[0], problem.N + 1):
+        x_nodes = None
+    u_step = np.vstack([u, u[-1:]])  # repeat the last value so the final interval is drawn
+    for ax, names in zip(axes, layout, strict=True):
+        for name in names:
+            if name in states:
+                j = states[name]
+                label = _label(name, problem.state_units[j])
+                (line,) = ax.plot(simulation.t_fine, simulation.x_fine[:, j], label=label)
+                if x_nodes is not None:
+                    ax.plot(t, x_nodes[:, j], "o", markersize=_MARKER_SIZE, color=line.get_color(),
+                            label=f"{label} (nodes)")
+                _draw_bounds(ax, name, problem.x_bounds[0][j], problem.x_bounds[1][j])
+            else:
+                j = controls[name]
+                label = _label(name, problem.control_units[j])
+                ax.step(t, u_step[:, j], where="post", label=label)
+                _draw_bounds(ax, name, problem.u_bounds[0][j], problem.u_bounds[1][j])
+        ax.set_ylabel(", ".join(
+            _label(n, problem.state_units[states[n]] if n in states
+                   else problem.control_units[controls[n]]) for n in names))
+        ax.grid(True, alpha=0.4)
+        _legend(ax)
+    axes[-1].set_xlabel("Time [s]")
+    axes[-1].set_xlim(t[0], t[-1])
+    fig.suptitle(problem.name if title is None else title)
+    fig.tight_layout()
+    return fig
+
+
+def plot_result(
+    result: _Solution,
+    problem: Problem,
+    *,
+    panels: Sequence[Sequence[str]] | None = None,
+    title: str | None = None,
+) -> Figure:
+    """Plot a solution: its re-simulation, with the solution's nodes marked.
+
+    Parameters
+    ----------
+    result : Result
+        A solution from :func:`~seqcvx.solve`.
+    problem : Problem
+        The problem that was solved.
+    panels : sequence of sequence of str, optional
+        As in :func:`plot_panels`; by default one panel per control, then one
+        per state.
+    title : str, optional
+        Figure title; defaults to the problem name, the cost and the status.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if panels is None:
+        panels = [(name,) for name in problem.control_names] + [(name,) for name in problem.state_names]
+    if title is None:
+        title = f"{problem.name}: cost {float(result.cost):.6g} ({result.status.name.lower()})"
+    return plot_panels(problem, result.simulation, panels=panels, title=title, x_nodes=result.x)
+
+
+def _state_index(problem: Problem, state: str | int, name: str) -> int:
+    """The index of ``state`` (a state's name or index) among the problem's states; a ValueError otherwise."""
+    if isinstance(state, (int, np.integer)) and not isinstance(state, bool):
+        if 0 <= state < problem.n_x:
+            return int(state)
+    elif state in problem.state_names:
+        return problem.state_names.index(state)
+    raise ValueError(f"'{name}' must be a state's name {list(problem.state_names)} or an index below "
+                     f"{problem.n_x}, got {state!r}.")
+
+
+def _circles(keep_out: Sequence[Sequence[float]]) -> list[tuple[float, float, float]]:
+    """``keep_out`` as (cx, cy, r) triples of finite numbers with r > 0; a ValueError naming the bad item."""
+    circles = []
+    for k, zone in enumerate(keep_out):
+        try:
+            cx, cy, r = (float(value) for value in zone)
+        except (TypeError, ValueError):
+            raise ValueError(f"'keep_out' item {k} must be a triple (cx, cy, r), got {zone!r}.") from None
+        if not (math.isfinite(cx) and math.isfinite(cy) and math.isfinite(r) and r > 0):
+            raise ValueError(f"'keep_out' item {k} must have a finite centre and a radius > 0, got {zone!r}.")
+        circles.append((cx, cy, r))
+    return circles
+
+
+def plot_path(
+    problem: Problem,
+    simulation: Simulation,
+    x: str | int,
+    y: str | int,
+    *,
+    x_nodes: np.ndarray | None = None,
+    keep_out: Sequence[Sequence[float]] = (),
+    goal: Sequence[float] | None = None,
+    title: str | None = None,
+) -> Figure:
+    """One state against another, e.g. the x-y path of a vehicle, with keep-out zones drawn as circles.
+
+    The path is the dense curve of the re-simulation (``simulation.x_fine``), on
+    equal scales; its start and end are marked, the nodes too when ``x_nodes`` is
+    given and they can be told apart (as in :func:`plot_panels`).
+
+    Parameters
+    ----------
+    problem : Problem
+        Supplies the states' names and units.
+    simulation : Simulation
+        A re-simulation of ``problem`` (from :func:`~seqcvx.simulate`, or a result's ``simulation``).
+    x : str or int
+        The state on the horizontal axis: its name or its index.
+    y : str or int
+        The state on the vertical axis: its name or its index.
+    x_nodes : ndarray, shape (N + 1, n_x), optional
+        Node states (for example a solution's ``x``) marked on the path; none by default.
+    keep_out : sequence of (float, float, float)
+        Circular zones ``(cx, cy, r)`` in the units of ``x`` and ``y``, drawn as shaded discs;
+        none by default.
+    goal : (float, float), optional
+        A target point ``(x, y)`` to mark, so that one sees whether the path ends there; none by default.
+    title : str, optional
+        Figure title; defaults to ``problem.name``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes with the path as its first line.
+
+    Raises
+    ------
+    ValueError
+        If ``x`` or ``y`` is not a state, a zone of ``keep_out`` is not ``(cx, cy, r)`` with
+        ``r > 0``, ``goal`` is not a pair, or ``x_nodes`` does not have the problem's shape.
+    """
+    jx, jy = _state_index(problem, x, "x"), _state_index(problem, y, "y")
+    zones = _circles(keep_out)
+    if goal is not None:
+        goal = np.asarray(goal, dtype=float)
+        if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+            raise ValueError(f"'goal' must be a finite pair (x, y), got {goal!r}.")
+    x_nodes = _nodes(problem, x_nodes)
+    fine = np.asarray(simulation.x_fine, dtype=float)
+    fig = Figure(figsize=(8.0, 6.0))
+    ax = fig.subplots()
+    (line,) = ax.plot(fine[:, jx], fine[:, jy], label="path (re-simulated)")
+    if x_nodes is not None and _markers_visible(ax, problem.N + 1):
+        ax.plot(x_nodes[:, jx], x_nodes[:, jy], "o", markersize=_MARKER_SIZE, color=line.get_color(),
+                label="nodes")
+    for k, (cx, cy, r) in enumerate(zones):
+        ax.add_patch(Circle((cx, cy), r, facecolor="tab:red", edgecolor="tab:red", alpha=0.25,
+                            label="keep-out zone" if k == 0 else "_zone"))
+    ax.plot(*fine[0, [jx, jy]], "o", color="tab:green", markersize=8, label="start", linestyle="none")
+    ax.plot(*fine[-1, [jx, jy]], "s", color="black", markersize=7, label="end", linestyle="none")
+    if goal is not None:
+        ax.plot(*goal, "*", color="tab:orange", markersize=12, markeredgecolor="black", label="goal",
+                linestyle="none")
+    ax.set_xlabel(_label(problem.state_names[jx], problem.state_units[jx]))
+    ax.set_ylabel(_label(problem.state_names[jy], problem.state_units[jy]))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.4)
+    _legend(ax)
+    fig.suptitle(problem.name if title is None else title)
+    fig.tight_layout()
+    return fig
+
+
+def _positive(values: np.ndarray) -> np.ndarray:
+    """Values for a log axis: non-positive and non-finite entries become NaN (gaps)."""
+    return np.where(np.isfinite(values) & (values > 0), values, np.nan)
+
+
+def plot_convergence(result: _Solution) -> Figure:
+    """Convergence history of a solve, one point per iteration, on log scales.
+
+    Four panels against the iteration number (integer ticks): the merit's distance
+    to the final merit ``|merit - final merit|`` (the final merit is that of the
+    last accepted iterate, so its own point is a gap), the largest virtual control
+    together with the largest nonlinear defect, the step, and the proximal trust
+    weight.  Zeros cannot be drawn on a log scale: they are gaps too, and a curve's
+    legend entry says at how many iterations it is 0.  A series that is 0 at every
+    iteration (the virtual control, when every subproblem met the linearised
+    dynamics exactly) is not drawn and has no legend entry: the panel's title says
+    so.  Rejected iterations are marked with red crosses on the panel's first curve;
+    iterations whose subproblem failed (NaN entries) are gaps in the curves and
+    marked by dotted vertical lines.  Markers sit on the curves while they can be
+    told apart (as for the nodes in :func:`plot_panels`).
+
+    Parameters
+    ----------
+    result : Result
+        A result from :func:`~seqcvx.solve` (or :func:`~seqcvx.load_result`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Four axes; in each, every curve holds one point per iteration.
+    """
+    history = result.history
+    it = np.array([h.iteration for h in history], dtype=float)
+    merit = np.array([h.merit for h in history], dtype=float)
+    accepted = np.array([h.accepted for h in history], dtype=bool)
+    failed = ~np.isfinite(merit)
+    good = accepted & ~failed
+    final = merit[good][-1] if good.any() else (np.nanmin(merit) if (~failed).any() else np.nan)
+    series = [
+        ("|merit - final merit|", [("merit gap", np.abs(merit - final))]),
+        ("virtual control,\ndefect (scaled)", [
+            ("virtual control", np.array([h.virtual_control for h in history], dtype=float)),
+            ("nonlinear defect", np.array([h.defect for h in history], dtype=float)),
+        ]),
+        ("step (scaled)", [("step", np.array([h.step for h in history], dtype=float))]),
+        ("trust weight", [("trust weight", np.array([h.trust_weight for h in history], dtype=float))]),
+    ]
+    fig = Figure(figsize=(10.0, 9.0))
+    axes = fig.subplots(len(series), 1, sharex=True)
+    rejected = ~accepted & ~failed
+    markers = _markers_visible(axes[0], len(it))
+    for ax, (ylabel, lines) in zip(axes, series, strict=True):
+        silent = [label for label, values in lines if len(values) and np.all(values == 0)]
+        drawn = [(label, values) for label, values in lines if label not in silent]
+        if silent:
+            ax.set_title(f"{', '.join(silent)}: 0 at every iteration (not drawn)", loc="left", fontsize="small")
+        for k, (label, values) in enumerate(drawn):
+            shown = _positive(values)
+            zeros = int(np.count_nonzero(values == 0))
+            if zeros:
+                label = f"{label} (0 at {zeros} of {len(values)}, not drawn)"
+            ax.plot(it, shown, marker=("o" if k == 0 else "s") if markers else None, markersize=_MARKER_SIZE,
+                    linestyle="-" if k == 0 else ":", label=label)
+            if k == 0 and rejected.any():
+                ax.plot(it[rejected], shown[rejected], "x", color="tab:red", markersize=7,
+                        markeredgewidth=1.5, label="rejected")
+        first_failure = True
+        for x in it[failed]:
+            ax.axvline(x, color="tab:red", linestyle=":", linewidth=1.0,
+                       label="subproblem failed" if first_failure else "_failed")
+            first_failure = False
+        if np.any(np.isfinite(np.concatenate([_positive(v) for _, v in lines]))):
+            ax.set_yscale("log")
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.4)
+        _legend(ax)
+    axes[-1].set_xlabel("Iteration")
+    axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
+    if len(it):
+        axes[-1].set_xlim(0.5, it[-1] + 0.5)
+    fig.suptitle(f"Convergence ({result.solver}): {result.status.name.lower()}, "
+                 f"{result.iterations} iterations")
+    fig.tight_layout()
+    return fig
