@@ -14,9 +14,11 @@ from typing import Any
 import cvxpy as cp
 import numpy as np
 
-from ..errors import DynamicsError, ProblemDefinitionError
+from ..errors import ProblemDefinitionError
 from .complex_step import complex_step_jacobians, complex_step_value_and_jacobians
-from .validation import bounds, count, labels, scale, vector
+from .probe import check_dynamics, path_constraint_count, path_scale_in_use
+from .return_checks import check_path_values, checked_dynamics, checked_jacobians
+from .validation import bounds, count, labels, scale
 from .validation import horizon as parse_horizon
 
 __all__ = ["Problem"]
@@ -247,12 +249,12 @@ class Problem:
         self.control_units = labels(control_units, "control_units", self.n_u, None)
         self.parameter_units = labels(parameter_units, "parameter_units", self.n_p, None)
         self.name = str(name)
-        self._check_dynamics()
+        check_dynamics(self)
         self.path_constraints = path_constraints
         self.path_jacobians = path_jacobians
-        self.n_g = 0 if path_constraints is None else self._probe_path_constraints()
+        self.n_g = 0 if path_constraints is None else path_constraint_count(self)
         self.path_names = labels(path_names, "path_names", self.n_g, "g")
-        self.path_scale = self._path_scale(path_scale)
+        self.path_scale = path_scale_in_use(self, path_scale)
 
     # -- the grid ----------------------------------------------------------------------------
 
@@ -354,29 +356,7 @@ class Problem:
         DynamicsError
             If ``dynamics`` returns the wrong shape or a non-finite value.
         """
-        value = self.dynamics(*self._arguments(x, u, p))
-        try:
-            dx = np.asarray(value)
-        except ValueError as exc:  # a list of entries of different shapes
-            shapes = [np.shape(item) for item in value] if isinstance(value, (list, tuple)) else "?"
-            raise DynamicsError(
-                f"'dynamics' returned a {type(value).__name__} numpy cannot make into one array of shape "
-                f"{x.shape} (entries of shapes {shapes}): every entry must hold one value per row of x, "
-                f"e.g. np.zeros(len(x)) rather than 0.0.") from exc
-        if not checked:
-            return dx
-        if dx.shape != x.shape:
-            raise DynamicsError(
-                f"'dynamics' returned shape {dx.shape} for x of shape {x.shape}; "
-                f"expected {x.shape} (vectorised over the leading axis).")
-        if not np.iscomplexobj(dx):
-            bad = ~np.isfinite(dx)
-            if bad.any():
-                k, j = np.argwhere(bad)[0]
-                raise DynamicsError(
-                    f"'dynamics' returned {dx[k, j]} for state {j} ({self.state_names[j]!r}) "
-                    f"at row {k} of the batch (x={x[k]}, u={u[k]}).")
-        return dx
+        return checked_dynamics(self.dynamics(*self._arguments(x, u, p)), x, u, self.state_names, checked)
 
     def jac(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *,
             checked: bool = True) -> tuple[np.ndarray, ...]:
@@ -410,7 +390,7 @@ class Problem:
                 output_names=[f"state {j} ({name!r})" for j, name in enumerate(self.state_names)], checked=checked))
         names = ("A", "B", "C")[: len(arguments)]
         shapes = [(x.shape[0], self.n_x, a.shape[1]) for a in arguments]
-        return _checked_jacobians(self.jacobians(*arguments), "jacobians", names, shapes, checked)
+        return checked_jacobians(self.jacobians(*arguments), "jacobians", names, shapes, checked)
 
     def f_and_jac(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *,
                   checked: bool = True) -> tuple[np.ndarray, ...]:
@@ -467,7 +447,7 @@ class Problem:
         """
         g = np.asarray(self.path_constraints(*self._arguments(x, u, p)))
         if checked:
-            _check_path_values(g, x.shape[0], self.n_g, self.path_names)
+            check_path_values(g, x.shape[0], self.n_g, self.path_names)
         return g
 
     def path_jac(self, x: np.ndarray, u: np.ndarray, p: np.ndarray | None = None, *,
@@ -500,109 +480,7 @@ class Problem:
                 checked=checked))
         names = ("G_x", "G_u", "G_p")[: len(arguments)]
         shapes = [(x.shape[0], self.n_g, a.shape[1]) for a in arguments]
-        return _checked_jacobians(self.path_jacobians(*arguments), "path_jacobians", names, shapes, checked)
-
-    # -- checks at construction --------------------------------------------------------------
-
-    def _probe(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A batch of ``max(n_x, n_u, n_p) + 1`` rows at ``x0`` with the default controls and parameters:
-        as many rows as no input has entries, so that a function written for one state (``x[0]`` meaning
-        the first state) cannot pass by chance."""
-        K = max(self.n_x, self.n_u, self.n_p) + 1
-        return (np.tile(self.x0, (K, 1)), self.default_controls()[:1].repeat(K, axis=0),
-                np.tile(self.default_parameters(), (K, 1)))
-
-    def _check_dynamics(self) -> None:
-        """Call the dynamics (and Jacobians) once on the probe batch to check them.
-
-        If a call fails but the same function works on one state, it is not vectorised: that is a
-        :class:`DynamicsError`, chained to the failure.  Any other failure gets a note giving the
-        shapes of the call and of the result expected.
-        """
-        x, u, p = self._probe()
-        K, sizes = x.shape[0], self._input_sizes()
-        label = "jacobians" if self.jacobians is not None else "dynamics (complex step)"
-        matrices = " and ".join(f"{name} of shape {(K, self.n_x, size)}"
-                                for name, size in zip("ABC"[: len(sizes)], sizes, strict=True))
-        inputs = self._batch_inputs(K)
-        for name, check, expected in (("dynamics", self.f, f"shape {x.shape}"), (label, self.jac, matrices)):
-            try:
-                check(x, u, p)
-            except Exception as exc:
-                single = self._on_one_state(name)
-                if single:
-                    one = ", ".join(f"{v} of shape ({size},)" for v, size in zip("xup"[: len(sizes)], sizes,
-                                                                                  strict=True))
-                    raise DynamicsError(
-                        f"'{name}' is not vectorised: on one state ({one}) it returns {single}, but on a batch "
-                        f"of {K} ({inputs}, one evaluation per row) it failed ({type(exc).__name__}: "
-                        f"{str(exc).rstrip('.')}). It must return {expected}: index the columns (x[:, 0], "
-                        f"not x[0]) so that each row of x gives one row of the result (np.stack([...], axis=1) "
-                        f"builds it).") from exc
-                exc.add_note(f"seqcvx: raised while Problem() checked '{name}' on a batch of {K}: {inputs} (each "
-                             f"row x0 and the default controls), expecting {expected}")
-                raise
-
-    def _input_sizes(self) -> list[int]:
-        """The widths of the user's functions' inputs: n_x, n_u and, with parameters, n_p."""
-        return [self.n_x, self.n_u] + ([self.n_p] if self.n_p else [])
-
-    def _batch_inputs(self, K: int) -> str:
-        """The user's functions' inputs on a batch of ``K`` rows, as text: ``x of shape (K, n_x), u of ...``."""
-        sizes = self._input_sizes()
-        return ", ".join(f"{v} of shape {(K, size)}" for v, size in zip("xup"[: len(sizes)], sizes, strict=True))
-
-    def _on_one_state(self, name: str) -> str:
-        """The shapes the user's ``name`` ("dynamics" or "jacobians") returns on one state (``x0``, shape
-        (n_x,)) if they are what one row should give, as text; else an empty string."""
-        function = {"dynamics": self.dynamics, "jacobians": self.jacobians}.get(name)
-        sizes = self._input_sizes()
-        titles, expected = (("shape ",), [(self.n_x,)]) if name == "dynamics" else \
-            ([f"{m} of shape " for m in "ABC"[: len(sizes)]], [(self.n_x, size) for size in sizes])
-        try:
-            value = function(*self._arguments(self.x0.copy(), self.default_controls()[0], self.default_parameters()))
-            shapes = [np.shape(value)] if name == "dynamics" else [np.shape(m) for m in value]
-        except Exception:  # noqa: BLE001 - it fails on one state too (or is absent): not a vectorisation problem
-            return ""
-        if shapes != expected:
-            return ""
-        return " and ".join(f"{title}{shape}" for title, shape in zip(titles, shapes, strict=True))
-
-    def _probe_path_constraints(self) -> int:
-        """Call the path constraints once on the probe batch; the number of components."""
-        x, u, p = self._probe()
-        K = x.shape[0]
-        try:
-            g = np.asarray(self.path_constraints(*self._arguments(x, u, p)))
-        except Exception as exc:
-            exc.add_note(f"seqcvx: raised while Problem() checked 'path_constraints' on a batch of {K}: "
-                         f"{self._batch_inputs(K)} (each row x0 and the default controls), expecting shape ({K}, n_g)")
-            raise
-        if g.ndim != 2 or g.shape[0] != K or g.shape[1] < 1:
-            raise DynamicsError(
-                f"'path_constraints' returned shape {g.shape} for x of shape {x.shape}; expected ({K}, n_g): one "
-                "row per evaluation, one column per constraint (for a single constraint return g[:, None]).")
-        self.n_g = g.shape[1]
-        self.path_names = labels(None, "path_names", self.n_g, "g")
-        _check_path_values(g, K, self.n_g, self.path_names)
-        self.path_jac(x, u, p)
-        return self.n_g
-
-    def _path_scale(self, value: Any) -> np.ndarray:
-        """The given ``path_scale``, or the largest change of each g_j per scaled unit at the probe."""
-        if value is not None:
-            result = vector(value, "path_scale", self.n_g)
-            if not np.all(np.isfinite(result) & (result > 0)):
-                raise ProblemDefinitionError(f"'path_scale' must be finite and positive, got {result}.")
-            return result
-        if not self.n_g:
-            return np.zeros(0)
-        x, u, p = self._probe()
-        derivatives = self.path_jac(x, u, p)
-        scales = (self.x_scale, self.u_scale, self.p_scale)
-        change = np.max([np.max(np.abs(G * s[None, None, :]), axis=(0, 2), initial=0.0)
-                         for G, s in zip(derivatives, scales, strict=False)], axis=0)
-        return np.where(change > 0, change, 1.0)
+        return checked_jacobians(self.path_jacobians(*arguments), "path_jacobians", names, shapes, checked)
 
     def __repr__(self) -> str:
         return (f"Problem({self.name!r}, n_x={self.n_x}, n_u={self.n_u}, N={self.N}, "
@@ -615,36 +493,3 @@ def _middle(limits: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     low = np.where(np.isfinite(lower), lower, np.minimum(upper, 0.0))
     high = np.where(np.isfinite(upper), upper, np.maximum(lower, 0.0))
     return np.where(np.isfinite(low) & np.isfinite(high), 0.5 * (low + high), 0.0)
-
-
-def _checked_jacobians(values: Any, label: str, names: Sequence[str], shapes: Sequence[tuple[int, ...]],
-                       checked: bool) -> tuple[np.ndarray, ...]:
-    """The user's Jacobians as float arrays, their count, shapes and finiteness checked when ``checked``."""
-    try:
-        matrices = tuple(np.asarray(m, dtype=float) for m in values)
-    except TypeError:
-        raise DynamicsError(f"'{label}' must return a tuple ({', '.join(names)}).") from None
-    if not checked:
-        return matrices
-    if len(matrices) != len(names):
-        raise DynamicsError(f"'{label}' returned {len(matrices)} arrays; expected {len(names)}: "
-                            f"({', '.join(names)}).")
-    for name, matrix, shape in zip(names, matrices, shapes, strict=True):
-        if matrix.shape != shape:
-            raise DynamicsError(f"'{label}' returned {name} of shape {matrix.shape}; expected {shape}.")
-        if not np.all(np.isfinite(matrix)):
-            raise DynamicsError(f"'{label}' returned a non-finite entry in {name}.")
-    return matrices
-
-
-def _check_path_values(g: np.ndarray, K: int, n_g: int, names: Sequence[str]) -> None:
-    """Raise :class:`DynamicsError` unless ``g`` has shape ``(K, n_g)`` and (if real) finite entries."""
-    if g.shape != (K, n_g):
-        raise DynamicsError(f"'path_constraints' returned shape {g.shape}; expected ({K}, {n_g}) "
-                            "(one row per evaluation, one column per constraint).")
-    if not np.iscomplexobj(g):
-        bad = ~np.isfinite(g)
-        if bad.any():
-            k, j = np.argwhere(bad)[0]
-            raise DynamicsError(f"'path_constraints' returned {g[k, j]} for constraint {j} ({names[j]!r}) "
-                                f"at row {k} of the batch.")
