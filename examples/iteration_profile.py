@@ -28,10 +28,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import references  # noqa: E402
 
 import seqcvx  # noqa: E402
-from seqcvx.iteration import solve as scvx  # noqa: E402
-from seqcvx.iteration import subproblem, user_program  # noqa: E402
-from seqcvx.transcription import discretize  # noqa: E402
 from seqcvx.backends import clarabel_backend, osqp_backend, piqp_backend  # noqa: E402
+from seqcvx.iteration import curvature_terms, subproblem, user_program  # noqa: E402
+from seqcvx.iteration import solve as scvx  # noqa: E402
+from seqcvx.transcription import discretize  # noqa: E402
 
 #: (object, attribute, section, one-off): the functions timed.  A one-off's time includes what it calls.
 SECTIONS = (
@@ -39,12 +39,12 @@ SECTIONS = (
     (clarabel_backend.ClarabelBackend, "solve", "convex solver", False),
     (osqp_backend.OSQPBackend, "solve", "convex solver", False),
     (discretize, "_linearise", "variational flows", False),
-    (subproblem.Subproblem, "_convexify", "Riccati convexification", False),
+    (curvature_terms.CurvatureTerms, "_convexify", "Riccati convexification", False),
     (subproblem.Subproblem, "program", "program update", False),
     (subproblem.Subproblem, "solve", "subproblem (the rest)", False),
     (scvx._Solve, "run", "iteration (the rest)", False),
     (user_program.UserProgram, "__init__", "one-off: user's program canonicalised", True),
-    (subproblem.Subproblem, "_assemble", "one-off: programs assembled", True),
+    (subproblem, "assemble", "one-off: programs assembled", True),
     (scvx, "initial_reference", "one-off: guess rolled out", True),
     (scvx, "check_at_points", "one-off: derivative check", True),
     (scvx, "simulate", "one-off: final re-simulation", True),

@@ -95,15 +95,15 @@ def test_negative_curvature_is_mirrored_by_the_given_fraction(mirror, added):
 
 
 def test_the_users_quadratic_is_placed_in_the_first_block_holding_both_columns():
-    """Subproblem._user_blocks: (block, row in block, column in block, value) per entry, or None for a coupling."""
+    """layout.user_blocks: (block, row in block, column in block, value) per entry, or None for a coupling."""
     import scipy.sparse as sp
 
-    from seqcvx.iteration.subproblem import Subproblem
+    from seqcvx.iteration.layout import user_blocks
 
     # Three blocks over (x_k, u_k, q): x at columns 0..2, u at 3..4 (block 2 holds u_1 again), q at column 5.
     block_cols = np.array([[0, 3, 5], [1, 4, 5], [2, 4, 5]])
     P = sp.coo_array(([2.0, 3.0, 5.0, 7.0, 11.0], ([0, 1, 4, 5, 2], [3, 1, 4, 5, 5])), shape=(6, 6))
-    b, i, j, v = Subproblem._user_blocks(P, block_cols)
+    b, i, j, v = user_blocks(P, block_cols)
     # (x_0, u_0) -> block 0; (x_1, x_1) -> block 1; (u_1, u_1) -> block 1, its first; (q, q) -> block 0;
     # (x_2, q) -> block 2.
     np.testing.assert_array_equal(b, [0, 1, 1, 0, 2])
@@ -111,6 +111,6 @@ def test_the_users_quadratic_is_placed_in_the_first_block_holding_both_columns()
     np.testing.assert_array_equal(j, [1, 0, 1, 2, 2])
     np.testing.assert_array_equal(v, [2.0, 3.0, 5.0, 7.0, 11.0])
     coupling = sp.coo_array(([1.0], ([0], [1])), shape=(6, 6))  # x_0 with x_1: in no block together
-    assert Subproblem._user_blocks(coupling, block_cols) is None
-    empty = Subproblem._user_blocks(sp.coo_array((6, 6)), block_cols)
+    assert user_blocks(coupling, block_cols) is None
+    empty = user_blocks(sp.coo_array((6, 6)), block_cols)
     assert all(part.size == 0 for part in empty)
