@@ -161,7 +161,7 @@ CATALOGUE = {
         seqcvx.ConstraintError, r"'constraints' failed on X of shape \(11, 1\) \(N \+ 1, n_x\)"),
     # -- check_derivatives ------------------------------------------------------------------------
     "derivative check of something not a problem": (
-        lambda: seqcvx.check_derivatives(seqcvx.solve), seqcvx.ProblemDefinitionError,
+        lambda: seqcvx.check_derivatives(seqcvx.solve), TypeError,
         "'problem' must be a seqcvx.Problem, got function"),
     "derivative check at a negative number of random points": (
         lambda: seqcvx.check_derivatives(_integrator(), random_points=-1), seqcvx.ProblemDefinitionError,

@@ -105,10 +105,10 @@ def test_what_needs_the_problems_code_says_so(car, tmp_path):
     expected = r"is not available: this problem comes from a saved result, .* build the Problem again"
     with pytest.raises(AttributeError, match="'dynamics' " + expected):
         loaded.problem.dynamics  # noqa: B018
-    with pytest.raises(AttributeError, match=expected):
-        seqcvx.simulate(loaded.problem, loaded.u)
-    with pytest.raises(AttributeError, match=expected):
-        seqcvx.solve(loaded.problem)
+    # Simulating or solving it says so before touching it (tests/test_user_trips.py has the whole message).
+    for call in (lambda: seqcvx.simulate(loaded.problem, loaded.u), lambda: seqcvx.solve(loaded.problem)):
+        with pytest.raises(TypeError, match="'problem' must be a seqcvx.Problem, got SavedProblem: .* not its code"):
+            call()
     # The remedy works: the same problem built again re-simulates the loaded controls to the same nodes.
     fresh = seqcvx.simulate(seqcvx.electric_car(30), loaded.u, x_nodes=loaded.x)
     assert fresh.max_node_error < 1e-6

@@ -32,6 +32,7 @@ from ..problem.complex_step import complex_step_jacobians
 from ..problem.problem import Problem
 from ..problem.validation import count
 from ..transcription.flow_model import FlowModel
+from ..transcription.simulate import check_problem
 from .guess import initial_reference
 
 __all__ = ["check_derivatives", "DerivativeReport", "DerivativeMismatch", "check_at_points"]
@@ -192,12 +193,13 @@ def check_derivatives(problem: Problem, *, initial_guess: Any = None, random_poi
 
     Raises
     ------
+    TypeError
+        If ``problem`` is not a :class:`~seqcvx.Problem`, with what to do instead for a loaded result's
+        (:func:`~seqcvx.transcription.simulate.check_problem`).
     ProblemDefinitionError
-        For an argument of the wrong kind (``problem`` not a :class:`~seqcvx.Problem`, a negative
-        ``random_points``, a tolerance that is not positive) or a bad ``initial_guess``.
+        For a negative ``random_points``, a tolerance that is not positive or a bad ``initial_guess``.
     """
-    if not isinstance(problem, Problem):
-        raise ProblemDefinitionError(f"'problem' must be a seqcvx.Problem, got {type(problem).__name__}.")
+    check_problem(problem)
     random_points = count(random_points, "random_points", 0)
     rtol, difference_rtol = _positive(rtol, "rtol"), _positive(difference_rtol, "difference_rtol")
     model = FlowModel(problem)

@@ -10,7 +10,9 @@ A guess may be
   ``"u"``);
 - a previous :class:`~seqcvx.Result` (its states, controls, final time and parameters): a warm start.
 
-Missing states follow by forward simulation of the transcription's flow from ``x0``.
+Every part of the guess is checked before anything is simulated (a :class:`~seqcvx.ProblemDefinitionError`
+naming the part); missing states then follow by forward simulation of the transcription's flow from ``x0``
+(an exception the user's dynamics raise there carries the note :data:`ROLLOUT_NOTE`).
 """
 
 from __future__ import annotations
@@ -26,10 +28,12 @@ from ..transcription.flow_model import FlowModel
 from ..transcription.shooting import node_states
 from ..transcription.simulate import check_controls, check_final_time, check_parameters
 
-__all__ = ["GUESS_KEYS", "initial_reference"]
+__all__ = ["GUESS_KEYS", "ROLLOUT_NOTE", "initial_reference"]
 
 #: The keys a dict guess may have.
 GUESS_KEYS = ("x", "u", "final_time", "parameters")
+#: The note an exception raised while the guess's states are simulated carries.
+ROLLOUT_NOTE = "seqcvx: raised while simulating the initial guess"
 
 
 def _as_dict(guess: Any) -> dict[str, Any]:
@@ -87,7 +91,7 @@ def initial_reference(problem: Problem, model: FlowModel,
     ------
     ProblemDefinitionError
         For a guess of the wrong shape, with a non-finite entry, not starting at ``x0``, or with
-        parameters or a final time outside their bounds.
+        parameters or a final time outside their bounds; raised before anything is simulated.
     """
     if guess is None:
         guess = problem.initial_guess
@@ -98,15 +102,27 @@ def initial_reference(problem: Problem, model: FlowModel,
     T = problem.default_final_time() if values.get("final_time") is None else \
         check_final_time(problem, values["final_time"], label["final_time"], within_bounds=True)
     w = model.controls(u, p, T)
-    if "x" not in values:
+    if "x" in values:
+        return _checked_states(problem, values["x"], label["x"]), w, None
+    try:
         x, linear = node_states(model, w)
-        return x, w, linear
-    x = np.asarray(values["x"], dtype=float)
-    label = label["x"]
+    except Exception as exc:
+        exc.add_note(ROLLOUT_NOTE)
+        raise
+    return x, w, linear
+
+
+def _checked_states(problem: Problem, x: Any, label: str) -> np.ndarray:
+    """The guess's node states ``x`` (N + 1, n_x) as a new float array, checked: shape, finite, ``x[0] == x0``."""
+    x = np.array(x, dtype=float)
     if x.shape != (problem.N + 1, problem.n_x):
         raise ProblemDefinitionError(f"'{label}' must have shape ({problem.N + 1}, {problem.n_x}), got {x.shape}.")
     if not np.all(np.isfinite(x)):
         raise ProblemDefinitionError(f"'{label}' must be finite.")
-    if not np.allclose(x[0], problem.x0):
-        raise ProblemDefinitionError(f"'{label}[0]' must equal x0 = {problem.x0}, got {x[0]}.")
-    return x.copy(), w, None
+    differs = np.flatnonzero(~np.isclose(x[0], problem.x0))
+    if differs.size:
+        components = "; ".join(f"state {j} ({problem.state_names[j]!r}) is {x[0, j]:.6g} instead of "
+                               f"{problem.x0[j]:.6g}" for j in differs)
+        raise ProblemDefinitionError(f"'{label}[0]' must equal x0 = {problem.x0.tolist()} (the states at the first "
+                                     f"node are fixed): {components}.")
+    return x

@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import copy
 import math
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -20,7 +19,7 @@ from ..results.result import Iterate, Result, Status
 from ..transcription.discretize import DERIVATIVES, Derivatives, Discretization, discretize, discretize_many
 from ..transcription.flow_model import FlowModel
 from ..transcription.path import ConstraintPoints, ElasticRows, constraint_names, linearise_constraints, worst_points
-from ..transcription.simulate import Simulation, simulate
+from ..transcription.simulate import Simulation, check_problem, simulate
 from .convex_feasibility import contradiction
 from .curvature import Curvature, block_gradients, lagrangian_curvature
 from .derivative_check import check_at_points
@@ -28,6 +27,7 @@ from .failure import derivative_finding, persistent_infeasibility, unmoved_contr
 from .guess import initial_reference
 from .penalty import Penalty
 from .subproblem import Subproblem, SubproblemSolution, linearisation_error
+from .time_budget import TimeBudget
 from .trust import TrustWeight
 
 __all__ = ["solve", "Settings", "DENSE_SAMPLES", "REFINEMENTS", "DERIVATIVE_POINTS"]
@@ -77,7 +77,7 @@ class Settings:
     derivatives : {"variational", "magnus"}
         How the linear models are obtained.
     time_limit : float
-        Wall-clock limit of the iteration [s] (``inf`` for none).
+        Wall-clock limit of the solve [s] (``inf`` for none; see :func:`solve`).
     second_order : bool
         Whether the subproblem carries the convexified curvature of the Lagrangian.
     """
@@ -168,11 +168,12 @@ def solve(
         header and ``Result.solver``), ``"piqp"``, ``"clarabel"`` or ``"osqp"`` through their
         native interfaces, or any other installed cvxpy solver that handles the subproblem
         (see :func:`seqcvx.backends.available_solvers`).
-    initial_guess : array_like, pair, dict or Result, optional
+    initial_guess : array_like, pair, dict, Result or None
         Controls of shape (N, n_u) (states by forward simulation); a pair ``(x, u)`` of shapes
         (N + 1, n_x) and (N, n_u); a dict with any of ``"x"``, ``"u"``, ``"final_time"``,
-        ``"parameters"``; or a previous :class:`Result` (a warm start).  Defaults to
-        ``problem.initial_guess``, else the middle of the bounds (see :mod:`seqcvx.iteration.guess`).
+        ``"parameters"``; or a previous :class:`Result` (a warm start).  None (the default):
+        ``problem.initial_guess``, else the controls, parameters and a free final time at the
+        middle of their bounds (see :mod:`seqcvx.iteration.guess`).
     max_iterations : int
         Largest number of subproblems solved.
     step_tol : float
@@ -187,9 +188,14 @@ def solve(
         Largest scaled difference between re-simulation and nodes for success; with
         ``between_nodes``, also the largest scaled violation of a state bound or path
         constraint by the dense re-simulation.
-    virtual_weight : float
+    virtual_weight : float or None
         Weight of the exact L1 penalties on the virtual control and the buffers (and the
-        defects and violations in the merit); it must exceed the multipliers in scaled units.
+        defects and violations in the merit), scaled units.  None (the default): one weight per
+        state and per nonconvex constraint, adapted from the subproblems' multipliers (see
+        :mod:`seqcvx.iteration.penalty`).  A number: that weight for all of them throughout; it
+        must exceed the multipliers (``Result.history[-1].multiplier``) for the penalty to be
+        exact, and a ``MAX_ITERATIONS`` or ``TIME_LIMIT`` message names a better one when it is
+        more than 20 times them.
     trust_weight : float
         Initial proximal weight ``w`` of the trust region
         ``(w / N) * (||dX||^2 + ||dU||^2) + w * ||dq||^2`` in scaled units (``q``: the
@@ -199,11 +205,21 @@ def solve(
     derivatives : {"variational", "magnus"}
         Exact derivatives of the Runge-Kutta flow, or midpoint Jacobians with a matrix
         exponential (see :mod:`seqcvx.transcription.discretize`; not with ``between_nodes``).
-    time_limit : float, optional
-        Wall-clock limit of the iteration [s]: checked before each subproblem and passed
-        to the native back-ends as their own limit for the time left; reaching it ends the
-        solve with :attr:`Status.TIME_LIMIT` (the final re-simulation comes on top).
-        No limit by default.
+    time_limit : float or None
+        Wall-clock limit of the whole solve [s], the final re-simulation and the result included;
+        reaching it ends the solve with :attr:`Status.TIME_LIMIT`.  None (the default): no limit.
+        With a limit the guess is re-simulated once, as the end re-simulates the last iterate, and
+        four times that duration is held back for the end; the iteration then starts a subproblem,
+        a linearisation, a second-order correction, a backtracking step or a curvature only while
+        the time left beyond that holds the longest that kind of work has taken so far, and the
+        convex solver gets what is left less the building of its program and one linearisation as
+        its own limit (PIQP, which has none, gets its iterations capped to fit; see
+        :mod:`seqcvx.iteration.time_budget`).  What can still exceed the limit: the set-up before the
+        first iteration (the guess's validation and rollout, the derivative check, building the
+        subproblem), a piece of work that takes longer than the longest of its kind so far (e.g. a
+        convex solve that overruns the limit it was given), the callback, and a final
+        re-simulation more than four times as slow as the guess's (one that falls back to
+        integrating the intervals one by one, say).
     second_order : bool
         Give the subproblem the curvature of the Lagrangian (the multipliers of the last
         subproblem times the second derivatives of the flow and of the path constraints, by
@@ -212,11 +228,11 @@ def solve(
         the reduced Hessians are positive definite, negative curvature mirrored elsewhere (less
         after steps accepted at the trust weight's lower bound): a sequential-quadratic-programming
         step with a superlinear tail.  False: the first-order model (linearisation and proximal term).
-    callback : callable, optional
+    callback : callable or None
         Called after every iteration as ``callback(iterate, x, u)`` with the
         :class:`Iterate` record and the reference after the step (shapes
         (N + 1, n_x) and (N, n_u)).  Raising ``StopIteration`` in it ends the
-        solve with :attr:`Status.STOPPED_BY_CALLBACK`.
+        solve with :attr:`Status.STOPPED_BY_CALLBACK`.  None (the default): no callback.
     verbose : bool
         Print the iteration log (one line per iteration, then a closing block) to
         standard output.  The log always goes to the ``logging`` logger
@@ -229,12 +245,22 @@ def solve(
         with the nodes; otherwise ``status`` and ``message`` say why, and ``x``, ``u``
         are the last accepted iterate.
 
+    Raises
+    ------
+    TypeError
+        If ``problem`` is not a :class:`~seqcvx.Problem` (e.g. the data of one read back with
+        :func:`~seqcvx.load_result`, which has no dynamics; see
+        :func:`~seqcvx.transcription.simulate.check_problem`).
+    ProblemDefinitionError
+        For an option or an initial guess that is not valid, before anything is simulated.
+
     Notes
     -----
     An exception raised by the user's dynamics, Jacobians, path constraints, objective,
     constraints or callback propagates unchanged, with a note naming the iteration and,
     for the dynamics, the interval where it was raised.
     """
+    check_problem(problem)
     with verbose_output(verbose):
         settings = Settings(max_iterations=max_iterations, step_tol=step_tol, cost_tol=cost_tol,
                             feasibility_tol=feasibility_tol, verify_tol=verify_tol,
@@ -296,10 +322,10 @@ class _Solve:
     solver: str
     settings: Settings
     callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None
-    start: float = field(default_factory=time.perf_counter)
     history: list[Iterate] = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        self.budget = TimeBudget(self.settings.time_limit)
         self.model = FlowModel(self.problem)
         self.points = ConstraintPoints(inner=self.problem.between_nodes)
         self.trust = TrustWeight(self.settings.trust_weight, self.settings.trust_bounds)
@@ -313,10 +339,9 @@ class _Solve:
     def run(self, initial_guess: Any) -> Result:
         """Iterate from ``initial_guess`` to a status, then re-simulate and report."""
         problem = self.problem
-        with _annotate("seqcvx: raised while simulating the initial guess"):
-            x, w, linear = initial_reference(problem, self.model, initial_guess)
-        if self.settings.derivatives != "variational" or self.points.inner:
-            linear = None  # the rollout's own linearisation is not the one the iteration uses
+        x, w, linear = initial_reference(problem, self.model, initial_guess)  # (validation errors carry no note)
+        if self.settings.derivatives != "variational" or self.points.inner or self.budget.finite:
+            linear = None  # the rollout's own is not the one the iteration uses (or, with a limit, it is timed anew)
         self._guess = w[:, : problem.n_u].copy()
         self._derivatives = check_at_points(problem, x, w, self.model.node_times(w), random_points=DERIVATIVE_POINTS,
                                             rng=np.random.default_rng(0))
@@ -329,6 +354,9 @@ class _Solve:
                                    scale=self.subproblem.user.magnitude())
             # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
             reference = self.reference(x, w, cost, feasible=violation <= 1e-9 * (1.0 + abs(cost)), linear=linear)
+        if self.budget.finite:
+            with self.budget.provide_for_end():  # the end's re-simulation, done once on the guess (and kept)
+                self.dense_simulation(reference)
         refinements = 0
         while True:
             status, reference = self.iterate(reference)
@@ -343,10 +371,11 @@ class _Solve:
     def reference(self, x: np.ndarray, w: np.ndarray, cost: float, *, feasible: bool = True,
                   linear: Discretization | None = None) -> _Reference:
         """The reference ``(x, w)`` with its linear models and merit."""
-        if linear is None:
-            linear = discretize(self.model, x, w, derivatives=self.settings.derivatives,
-                                inner=self.points.inner)
-        rows = linearise_constraints(self.problem, self.model, x, w, linear, self.points)
+        with self.budget.measure("linearisation"):
+            if linear is None:
+                linear = discretize(self.model, x, w, derivatives=self.settings.derivatives,
+                                    inner=self.points.inner)
+            rows = linearise_constraints(self.problem, self.model, x, w, linear, self.points)
         merit = cost + self.penalty.merit(linear.defect / self.problem.x_scale, rows)
         return _Reference(x, w, linear, rows, cost, merit, feasible)
 
@@ -357,7 +386,7 @@ class _Solve:
         settings, problem = self.settings, self.problem
         while len(self.history) < settings.max_iterations:
             iteration = len(self.history) + 1
-            if time.perf_counter() - self.start > settings.time_limit:
+            if self.solver_time() <= 0:
                 return Status.TIME_LIMIT, reference
             weight = self.trust.value
             candidate, exact_dynamics = self.propose(reference, weight)
@@ -430,8 +459,10 @@ class _Solve:
                         > MULTIPLIER_JUMP * self._last_multiplier)
                 if math.isfinite(candidate.multiplier):
                     self._last_multiplier = candidate.multiplier
-                if settings.second_order and not jump and not converged:  # (a converged reference needs none)
-                    with _annotate(f"seqcvx: raised while computing the curvature at iteration {iteration}"):
+                # (A converged reference needs none; nor does one the time left could not take a step from.)
+                if settings.second_order and not jump and not converged and self.budget.allows(self.curvature_time()):
+                    with _annotate(f"seqcvx: raised while computing the curvature at iteration {iteration}"), \
+                            self.budget.measure("curvature"):
                         reference.curvature = self.curvature(reference, candidate)
             stop = self.report(self.history[-1], reference)
             if converged or stationary:
@@ -474,24 +505,43 @@ class _Solve:
         """The subproblem's solution about ``reference`` and whether it imposes the linearised dynamics exactly.
 
         The exact-dynamics program comes first: half the size, and well conditioned for OSQP.  Only if
-        it cannot be solved does the virtual control come in.  The convex solver gets the time left.
+        it cannot be solved does the virtual control come in.  The convex solver gets the time left (see
+        :meth:`solver_time`).
         """
-        time_left = self.start + self.settings.time_limit - time.perf_counter()
-        arguments = (reference.x, reference.w, reference.linear, reference.rows, weight)
-        weights = self.penalty.columns(self.problem.N, reference.rows)
         spent = 0.0
         # An exact-dynamics step must remove the reference's whole defect at once, whatever the trust
         # region: after such steps were rejected in a row, let the virtual control take the defect in part.
         if not (self._exact_rejected >= EXACT_REJECTIONS
                 and _scaled_max(self.problem, reference.linear.defect) > self.settings.feasibility_tol):
-            candidate = self.subproblem.solve(*arguments, virtual=False, time_limit=max(time_left, 0.0),
-                                              curvature=reference.curvature, weights=weights, mirror=self.mirror)
+            candidate = self.solve_subproblem(reference, weight, virtual=False)
             if candidate.solved or candidate.status == "time_limit":
                 return candidate, candidate.solved
             spent = candidate.solver_time
-        candidate = self.subproblem.solve(*arguments, virtual=True, time_limit=max(time_left - spent, 0.0),
-                                          curvature=reference.curvature, weights=weights, mirror=self.mirror)
+        candidate = self.solve_subproblem(reference, weight, virtual=True)
         return replace(candidate, solver_time=candidate.solver_time + spent), False
+
+    def solver_time(self) -> float:
+        """The time the convex solver may take [s]: what is left of the limit beyond the reserve for the end, the
+        longest time building a program and reading its solution has taken, and one linearisation about the
+        solution (``inf`` without a limit)."""
+        return self.budget.left() - self.budget.expected("program") - self.budget.expected("linearisation")
+
+    def solve_subproblem(self, reference: _Reference, weight: float, **options: Any) -> SubproblemSolution:
+        """The subproblem about ``reference`` with trust weight ``weight`` (``options``: ``virtual`` and
+        ``correction`` of :meth:`Subproblem.solve`), its convex solver given :meth:`solver_time`."""
+        began = self.budget.elapsed()
+        solution = self.subproblem.solve(reference.x, reference.w, reference.linear, reference.rows, weight,
+                                         curvature=reference.curvature, mirror=self.mirror,
+                                         weights=self.penalty.columns(self.problem.N, reference.rows),
+                                         time_limit=max(self.solver_time(), 0.0), **options)
+        self.budget.record("program", self.budget.elapsed() - began - solution.solver_time)
+        return solution
+
+    def curvature_time(self) -> float:
+        """The time the curvature is expected to take [s]: its longest so far, at first one linearisation per
+        direction of the forward differences (see :func:`~seqcvx.iteration.curvature.lagrangian_curvature`)."""
+        linearisation = self.budget.expected("linearisation")
+        return self.budget.expected("curvature", (self.model.n_x + self.model.n_w) * linearisation)
 
     def predicted(self, reference: _Reference, candidate: SubproblemSolution) -> float:
         """The merit reduction the subproblem's model predicts for ``candidate``."""
@@ -503,14 +553,12 @@ class _Solve:
                 weight: float) -> tuple[SubproblemSolution, _Reference] | None:
         """A second-order correction of a poor step: the subproblem again, its linear models' constant terms
         moved by what they missed at the trial point, so that the corrected point's defects are of higher
-        order (the remedy for the Maratos effect).  None if it cannot be solved."""
+        order (the remedy for the Maratos effect).  None if it cannot be solved, or no time is left for it."""
+        if self.solver_time() <= 0:
+            return None
         correction = linearisation_error(self.model, reference.x, reference.w, reference.rows, candidate,
                                          new.linear, new.rows)
-        time_left = self.start + self.settings.time_limit - time.perf_counter()
-        corrected = self.subproblem.solve(reference.x, reference.w, reference.linear, reference.rows, weight,
-                                          virtual=not exact_dynamics, curvature=reference.curvature,
-                                          weights=self.penalty.columns(self.problem.N, reference.rows),
-                                          correction=correction, time_limit=max(time_left, 0.0), mirror=self.mirror)
+        corrected = self.solve_subproblem(reference, weight, virtual=not exact_dynamics, correction=correction)
         if not corrected.solved:
             return None
         corrected = replace(corrected, solver_time=corrected.solver_time + candidate.solver_time)
@@ -519,7 +567,8 @@ class _Solve:
     def backtrack(self, reference: _Reference,
                   candidate: SubproblemSolution) -> tuple[SubproblemSolution, _Reference, float] | None:
         """A rejected step's direction, shortened: the first of ``BACKTRACK`` fractions whose merit
-        reduction is at least ``TrustWeight.POOR`` of what the model predicts for it (None if none is).
+        reduction is at least ``TrustWeight.POOR`` of what the model predicts for it (None if none is, or no
+        time is left to linearise about one).
         The model along the step: the objective itself, the curvature term times the fraction squared,
         and the penalties of the linear models' residuals at that fraction."""
         model, _problem = self.model, self.problem
@@ -531,6 +580,8 @@ class _Solve:
             scaled = np.concatenate([(dx / model.x_scale)[rows.node], (dw / model.w_scale)[rows.interval]], axis=1)
             step_rows = np.einsum("rj,rj->r", rows.coefficients, scaled)
         for fraction in BACKTRACK:
+            if not self.budget.allows(self.budget.expected("linearisation")):
+                return None
             x, w = reference.x + fraction * dx, reference.w + fraction * dw
             cost, _ = self.subproblem.evaluate(x, w)
             residual = (1.0 - fraction) * d_ref - fraction * candidate.virtual
@@ -670,7 +721,7 @@ class _Solve:
         result = Result(
             t=t, x=reference.x, u=u.copy(), cost=reference.cost, status=status, message=message,
             iterations=len(history), history=history, simulation=simulation, solver=self.solver,
-            solve_time=time.perf_counter() - self.start, solver_time=float(sum(h.solver_time for h in history)),
+            solve_time=self.budget.elapsed(), solver_time=float(sum(h.solver_time for h in history)),
             final_time=self.model.final_time(reference.w),
             parameters=np.zeros(0) if p is None else p[0].copy(),
             problem=problem, defect=reference.linear.defect,

@@ -56,6 +56,22 @@ class SavedProblem:
         return cls({name: value for name, value in vars(problem).items()
                     if not name.startswith("_") and value is not None and is_data(value)})
 
+    def not_a_problem(self) -> str:
+        """Why this cannot be simulated or solved, and what to do instead: the message
+        :func:`seqcvx.transcription.simulate.check_problem` gives when one is passed as a problem.
+
+        Returns
+        -------
+        str
+        """
+        built_in = f"seqcvx.electric_car({self.data['N']})" if "N" in self.data else "seqcvx.electric_car(N)"
+        return (f"this is a SavedProblem, the data of the problem {self.data.get('name', '?')!r} read back with "
+                f"seqcvx.load_result (names, units, bounds, scales, the grid), not its code: it has no dynamics to "
+                f"simulate and no objective to solve.  Build the problem again with the code that made it (e.g. "
+                f"{built_in} for the electric car, or your own seqcvx.Problem(...)) and pass the loaded result's "
+                f"controls: seqcvx.simulate(problem, result.u, final_time=result.final_time, "
+                f"parameters=result.parameters), or seqcvx.solve(problem, initial_guess=result) to start from it.")
+
     def __getattr__(self, name: str) -> Any:
         if name.startswith("__") or name == "data":  # copy and pickle probe dunders before 'data' exists
             raise AttributeError(name)

@@ -32,6 +32,7 @@ import numpy as np
 from ..iteration.solve import solve
 from ..problem.problem import Problem
 from ..results.result import Result
+from ..transcription.simulate import check_problem
 from .executors import LocalProcesses, TaskLost, make_executor
 from .progress import ProgressBar
 from .table import ERROR, LOST, OUTCOME_COLUMNS, SweepRow, SweepTable
@@ -201,9 +202,7 @@ def _solve_run(build: Callable[..., Problem], run: list[_Point], solve_options: 
         neighbour = _nearest(solved, point) if warm_start else None
         seed = None
         try:
-            problem = build(**point.values)
-            if not isinstance(problem, Problem):
-                raise TypeError(f"'build' must return a seqcvx.Problem, got {type(problem).__name__}")
+            problem = check_problem(build(**point.values), "build", returned=True)
             options = dict(solve_options)
             guess = None if neighbour is None else warm_start_guess(neighbour[1], problem)
             if guess is not None:

@@ -15,7 +15,7 @@ from .discretize import interval_note
 from .flow_model import FlowModel
 from .shooting import node_states, shooting_simulation
 
-__all__ = ["Simulation", "simulate", "check_controls", "check_parameters", "check_final_time",
+__all__ = ["Simulation", "simulate", "check_problem", "check_controls", "check_parameters", "check_final_time",
            "SIMULATION_METHODS"]
 
 #: The ways :func:`simulate` can integrate.
@@ -93,6 +93,39 @@ class Simulation:
     def samples(self) -> int:
         """Points per interval on the fine grid."""
         return (self.t_fine.size - 1) // self.u.shape[0]
+
+
+def check_problem(problem: Any, name: str = "problem", *, returned: bool = False) -> Problem:
+    """Require a :class:`~seqcvx.Problem`: something with dynamics to simulate and an objective to solve.
+
+    Parameters
+    ----------
+    problem : any
+        The object passed as a problem.
+    name : str
+        Name of the argument (or, with ``returned``, of the function that made ``problem``), used in the error
+        message.
+    returned : bool
+        Say "``name`` must return a seqcvx.Problem" instead of "``name`` must be a seqcvx.Problem".
+
+    Returns
+    -------
+    Problem
+        ``problem`` itself.
+
+    Raises
+    ------
+    TypeError
+        If ``problem`` is not a Problem; the message is the one its class's ``not_a_problem()`` gives where it
+        has one (a :class:`~seqcvx.results.saved_problem.SavedProblem` says that it holds data, not code, and
+        what to do instead).
+    """
+    if isinstance(problem, Problem):
+        return problem
+    explain = getattr(type(problem), "not_a_problem", None)
+    reason = f": {explain(problem)}" if callable(explain) else ""
+    raise TypeError(f"'{name}' must {'return' if returned else 'be'} a seqcvx.Problem, got "
+                    f"{type(problem).__name__}{reason}")
 
 
 def check_controls(problem: Problem, u: Any, name: str = "u") -> np.ndarray:
@@ -248,7 +281,16 @@ def simulate(
     Returns
     -------
     Simulation
+
+    Raises
+    ------
+    TypeError
+        If ``problem`` is not a :class:`~seqcvx.Problem` (e.g. the data of one read back with
+        :func:`~seqcvx.load_result`; see :func:`check_problem`).
+    ProblemDefinitionError
+        For controls, parameters, a final time, node states or options that do not fit ``problem``.
     """
+    check_problem(problem)
     u = check_controls(problem, u)
     p = check_parameters(problem, parameters)
     T = check_final_time(problem, final_time)
