@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import seqcvx
-from seqcvx.iteration import solve as scvx
+from seqcvx.iteration import outcome
 
 README = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
 SECTION = README.split("## Which option do I change?", 1)[1].split("\n## ", 1)[0]
@@ -29,9 +29,9 @@ def test_the_table_names_real_statuses_and_options():
     solve_options = set(list(inspect.signature(seqcvx.solve).parameters)[1:])
     problem_options = set(inspect.signature(seqcvx.Problem).parameters)
     assert options <= solve_options | problem_options | {"result", "solve"}, options - solve_options - problem_options
-    assert "over 20 times the largest multiplier" in SECTION and scvx._HEAVY_PENALTY == 20.0
+    assert "over 20 times the largest multiplier" in SECTION and outcome.HEAVY_PENALTY == 20.0
     assert "four times the multiplier" in SECTION and "virtual_weight={4.0 * largest:.3g}" in \
-        Path(scvx.__file__).read_text(encoding="utf-8")
+        Path(outcome.__file__).read_text(encoding="utf-8")
 
 
 def test_a_weight_below_the_multipliers_holds_the_iteration_back_and_raising_it_converges():

@@ -18,15 +18,16 @@ from ..results.iteration_log import log_header, log_iterate, log_summary, verbos
 from ..results.result import Iterate, Result, Status
 from ..transcription.discretize import DERIVATIVES, Derivatives, Discretization, discretize, discretize_many
 from ..transcription.flow_model import FlowModel
-from ..transcription.path import ConstraintPoints, ElasticRows, constraint_names, linearise_constraints, worst_points
+from ..transcription.path import ConstraintPoints, constraint_names, linearise_constraints, worst_points
 from ..transcription.simulate import Simulation, check_problem, simulate
 from .convex_feasibility import contradiction
 from .curvature import Curvature, block_gradients, lagrangian_curvature
 from .derivative_check import check_at_points
-from .failure import derivative_finding, persistent_infeasibility, unmoved_controls
 from .guess import initial_reference
+from .outcome import conclusion
 from .penalty import Penalty
-from .subproblem import Subproblem, SubproblemSolution, linearisation_error
+from .step import BACKTRACK, Reference, judge, linearisation_error, poor, predicted_reduction, shortened
+from .subproblem import Subproblem, SubproblemSolution
 from .time_budget import TimeBudget
 from .trust import TrustWeight
 
@@ -34,10 +35,6 @@ __all__ = ["solve", "Settings", "DENSE_SAMPLES", "REFINEMENTS", "DERIVATIVE_POIN
 
 #: Points per interval of the final re-simulation when constraints hold between nodes.
 DENSE_SAMPLES = 50
-#: A step whose ratio of actual to predicted merit reduction falls below this gets a second-order correction.
-SOC_BELOW = 0.75
-#: Fractions of a rejected step tried, in turn, before the trust region is tightened (empty: none).
-BACKTRACK = (0.5, 0.25)
 #: After this many exact-dynamics steps rejected in a row, the virtual control may take part of the defect.
 EXACT_REJECTIONS = 3
 #: Multipliers this many times the last accepted step's are not used for the curvature (see :meth:`_Solve.iterate`).
@@ -277,44 +274,6 @@ def solve(
 
 
 @dataclass
-class _Reference:
-    """The iterate the next subproblem is built about.
-
-    Attributes
-    ----------
-    x : ndarray, shape (N + 1, n_x)
-    w : ndarray, shape (N, n_w)
-        Extended controls (controls, parameters, final time).
-    linear : Discretization
-        The dynamics' linear model about ``(x, w)`` (its ``defect`` is the nonlinear defect).
-    rows : ElasticRows or None
-        The nonconvex constraints linearised about ``(x, w)`` (their ``value`` is the violation).
-    cost : float
-        The user's objective at ``(x, w)``.
-    merit : float
-        ``cost + virtual_weight * (sum |defect| + sum max(value, 0))`` (scaled).
-    feasible : bool
-        Whether ``(x, w)`` satisfies the convex constraints, so that its merit can be compared.
-    curvature : Curvature or None
-        The second-order model about ``(x, w)`` (None: first-order).
-    """
-
-    x: np.ndarray
-    w: np.ndarray
-    linear: Discretization
-    rows: ElasticRows | None
-    cost: float
-    merit: float
-    feasible: bool = True
-    curvature: Curvature | None = None
-
-    @property
-    def violation(self) -> float:
-        """The largest scaled violation of the nonconvex constraints (0 when they hold)."""
-        return 0.0 if self.rows is None else self.rows.largest
-
-
-@dataclass
 class _Solve:
     """One call of :func:`solve`: the problem, its subproblem, the settings and what has happened so far."""
 
@@ -369,7 +328,7 @@ class _Solve:
     # -- the reference and its merit ---------------------------------------------------------
 
     def reference(self, x: np.ndarray, w: np.ndarray, cost: float, *, feasible: bool = True,
-                  linear: Discretization | None = None) -> _Reference:
+                  linear: Discretization | None = None) -> Reference:
         """The reference ``(x, w)`` with its linear models and merit."""
         with self.budget.measure("linearisation"):
             if linear is None:
@@ -377,11 +336,11 @@ class _Solve:
                                     inner=self.points.inner)
             rows = linearise_constraints(self.problem, self.model, x, w, linear, self.points)
         merit = cost + self.penalty.merit(linear.defect / self.problem.x_scale, rows)
-        return _Reference(x, w, linear, rows, cost, merit, feasible)
+        return Reference(x, w, linear, rows, cost, merit, feasible)
 
     # -- the iteration -----------------------------------------------------------------------
 
-    def iterate(self, reference: _Reference) -> tuple[Status, _Reference]:
+    def iterate(self, reference: Reference) -> tuple[Status, Reference]:
         """Run iterations until a status is reached, appending to the history."""
         settings, problem = self.settings, self.problem
         while len(self.history) < settings.max_iterations:
@@ -419,13 +378,12 @@ class _Solve:
                         candidate, exact_dynamics = resolved, resolved_exact
             with _annotate(f"seqcvx: raised while linearising about the candidate of iteration {iteration}"):
                 new = self.reference(candidate.x, candidate.w, candidate.cost)
-                predicted = self.predicted(reference, candidate)
-                poor = predicted > 0 and reference.merit - new.merit < SOC_BELOW * predicted
-                if poor and reference.feasible and settings.second_order:
+                predicted = predicted_reduction(reference, candidate, self.penalty)
+                if poor(reference, new, predicted) and reference.feasible and settings.second_order:
                     corrected = self.correct(reference, candidate, new, exact_dynamics, weight)
                     if corrected is not None and corrected[1].merit < new.merit:
                         candidate, new = corrected
-            rho, accepted = self.judge(reference, candidate, new, predicted)
+            rho, accepted = judge(reference, candidate, new, predicted, self.trust, settings.feasibility_tol)
             if not accepted and not math.isnan(rho) and settings.second_order and BACKTRACK:
                 shorter = self.backtrack(reference, candidate)
                 if shorter is not None:
@@ -496,12 +454,12 @@ class _Solve:
         self._contradiction = contradiction(self.problem, self.subproblem.user)
         return bool(self._contradiction)
 
-    def remerit(self, reference: _Reference) -> _Reference:
+    def remerit(self, reference: Reference) -> Reference:
         """``reference`` with its merit under the current penalty weights."""
         merit = reference.cost + self.penalty.merit(reference.linear.defect / self.problem.x_scale, reference.rows)
         return replace(reference, merit=merit)
 
-    def propose(self, reference: _Reference, weight: float) -> tuple[SubproblemSolution, bool]:
+    def propose(self, reference: Reference, weight: float) -> tuple[SubproblemSolution, bool]:
         """The subproblem's solution about ``reference`` and whether it imposes the linearised dynamics exactly.
 
         The exact-dynamics program comes first: half the size, and well conditioned for OSQP.  Only if
@@ -526,7 +484,7 @@ class _Solve:
         solution (``inf`` without a limit)."""
         return self.budget.left() - self.budget.expected("program") - self.budget.expected("linearisation")
 
-    def solve_subproblem(self, reference: _Reference, weight: float, **options: Any) -> SubproblemSolution:
+    def solve_subproblem(self, reference: Reference, weight: float, **options: Any) -> SubproblemSolution:
         """The subproblem about ``reference`` with trust weight ``weight`` (``options``: ``virtual`` and
         ``correction`` of :meth:`Subproblem.solve`), its convex solver given :meth:`solver_time`."""
         began = self.budget.elapsed()
@@ -543,84 +501,41 @@ class _Solve:
         linearisation = self.budget.expected("linearisation")
         return self.budget.expected("curvature", (self.model.n_x + self.model.n_w) * linearisation)
 
-    def predicted(self, reference: _Reference, candidate: SubproblemSolution) -> float:
-        """The merit reduction the subproblem's model predicts for ``candidate``."""
-        model_merit = (candidate.cost + candidate.curvature
-                       + self.penalty.model(candidate.virtual, reference.rows, candidate.buffers))
-        return reference.merit - model_merit
-
-    def correct(self, reference: _Reference, candidate: SubproblemSolution, new: _Reference, exact_dynamics: bool,
-                weight: float) -> tuple[SubproblemSolution, _Reference] | None:
+    def correct(self, reference: Reference, candidate: SubproblemSolution, new: Reference, exact_dynamics: bool,
+                weight: float) -> tuple[SubproblemSolution, Reference] | None:
         """A second-order correction of a poor step: the subproblem again, its linear models' constant terms
         moved by what they missed at the trial point, so that the corrected point's defects are of higher
         order (the remedy for the Maratos effect).  None if it cannot be solved, or no time is left for it."""
         if self.solver_time() <= 0:
             return None
-        correction = linearisation_error(self.model, reference.x, reference.w, reference.rows, candidate,
-                                         new.linear, new.rows)
+        correction = linearisation_error(self.model, reference, candidate, new)
         corrected = self.solve_subproblem(reference, weight, virtual=not exact_dynamics, correction=correction)
         if not corrected.solved:
             return None
         corrected = replace(corrected, solver_time=corrected.solver_time + candidate.solver_time)
         return corrected, self.reference(corrected.x, corrected.w, corrected.cost)
 
-    def backtrack(self, reference: _Reference,
-                  candidate: SubproblemSolution) -> tuple[SubproblemSolution, _Reference, float] | None:
+    def backtrack(self, reference: Reference,
+                  candidate: SubproblemSolution) -> tuple[SubproblemSolution, Reference, float] | None:
         """A rejected step's direction, shortened: the first of ``BACKTRACK`` fractions whose merit
         reduction is at least ``TrustWeight.POOR`` of what the model predicts for it (None if none is, or no
         time is left to linearise about one).
         The model along the step: the objective itself, the curvature term times the fraction squared,
         and the penalties of the linear models' residuals at that fraction."""
-        model, _problem = self.model, self.problem
-        d_ref = reference.linear.defect / model.x_scale
-        dx, dw = candidate.x - reference.x, candidate.w - reference.w
-        rows = reference.rows
-        step_rows = None
-        if rows is not None:
-            scaled = np.concatenate([(dx / model.x_scale)[rows.node], (dw / model.w_scale)[rows.interval]], axis=1)
-            step_rows = np.einsum("rj,rj->r", rows.coefficients, scaled)
         for fraction in BACKTRACK:
             if not self.budget.allows(self.budget.expected("linearisation")):
                 return None
-            x, w = reference.x + fraction * dx, reference.w + fraction * dw
-            cost, _ = self.subproblem.evaluate(x, w)
-            residual = (1.0 - fraction) * d_ref - fraction * candidate.virtual
-            buffers = np.zeros(0) if rows is None else np.clip(rows.value + fraction * step_rows, 0.0, None)
-            predicted = reference.merit - (cost + fraction**2 * candidate.curvature
-                                           + self.penalty.model(residual, rows, buffers))
+            shorter = shortened(reference, candidate, fraction, self.model, self.subproblem.evaluate)
+            predicted = predicted_reduction(reference, shorter, self.penalty)
             if predicted <= 0:
                 continue
-            new = self.reference(x, w, cost)
+            new = self.reference(shorter.x, shorter.w, shorter.cost)
             rho = (reference.merit - new.merit) / predicted
             if rho >= TrustWeight.POOR:
-                shortened = replace(candidate, x=x, w=w, cost=cost, virtual=residual, buffers=buffers,
-                                    step=fraction * candidate.step, curvature=fraction**2 * candidate.curvature)
-                return shortened, new, rho
+                return shorter, new, rho
         return None
 
-    def judge(self, reference: _Reference, candidate: SubproblemSolution, new: _Reference,
-              predicted: float) -> tuple[float, bool]:
-        """The ratio ρ of actual to ``predicted`` merit reduction (``nan`` if not defined) and whether the
-        candidate is accepted; adapts the trust weight."""
-        if not reference.feasible:
-            return math.nan, True
-        settings = self.settings
-        actual = reference.merit - new.merit
-        negligible = 1e-12 * (1.0 + abs(reference.merit))
-        virtual = candidate.needed
-        if predicted <= negligible:
-            # No predicted gain: accept unless the merit got worse.  If virtual control remains,
-            # the trust region is holding the step back (the solver prefers nu to moving): loosen it.
-            accepted = actual >= -negligible
-            if not accepted:
-                self.trust.tighten(2.0)
-            elif virtual > settings.feasibility_tol:
-                self.trust.tighten(0.5)
-            return math.nan, accepted
-        rho = actual / predicted
-        return rho, self.trust.update(rho, held_back=virtual > 1e3 * settings.feasibility_tol)
-
-    def report(self, record: Iterate, reference: _Reference) -> bool:
+    def report(self, record: Iterate, reference: Reference) -> bool:
         """Log ``record`` and pass it, with the reference after the step, to the callback; True if the
         callback asks to stop."""
         log_iterate(record)
@@ -633,7 +548,7 @@ class _Solve:
             return True
         return False
 
-    def curvature(self, reference: _Reference, solution: SubproblemSolution) -> Curvature | None:
+    def curvature(self, reference: Reference, solution: SubproblemSolution) -> Curvature | None:
         """The second-order model about ``reference`` with the multipliers of the subproblem that found it."""
         if solution.dynamics_multipliers is None:
             return None
@@ -650,7 +565,7 @@ class _Solve:
 
     # -- between nodes -----------------------------------------------------------------------
 
-    def dense_simulation(self, reference: _Reference) -> Simulation:
+    def dense_simulation(self, reference: Reference) -> Simulation:
         """The re-simulation of ``reference`` (dense with ``between_nodes``), computed once per reference."""
         if self._dense is None or self._dense[0] is not reference.w:
             u, p, T = self.model.split(reference.w)
@@ -661,7 +576,7 @@ class _Solve:
             self._dense = (reference.w, simulation)
         return self._dense[1]
 
-    def _refine(self, reference: _Reference) -> bool:
+    def _refine(self, reference: Reference) -> bool:
         """Add the points between nodes where the dense re-simulation of a converged reference violates a
         constraint beyond ``verify_tol``; True if any was added (the iteration then goes on)."""
         if len(self.history) >= self.settings.max_iterations:
@@ -678,46 +593,16 @@ class _Solve:
 
     # -- the end -----------------------------------------------------------------------------
 
-    def finish(self, reference: _Reference, status: Status) -> Result:
+    def finish(self, reference: Reference, status: Status) -> Result:
         """Re-simulate the final iterate, settle the status and its message, and build the :class:`Result`."""
-        problem, settings, history = self.problem, self.settings, self.history
-        unsolved = [h.subproblem_status for h in history[-10:] if h.subproblem_status != "optimal"]
-        if status is Status.MAX_ITERATIONS and len(unsolved) >= 5:
-            status = Status.SUBPROBLEM_FAILED  # the convex solver, not the problem, is what failed
-        failed = (f"solver {self.solver!r} returned {sorted(set(unsolved))} on {len(unsolved)} of the last "
-                  f"{min(10, len(history))} subproblems")
-        evidence = "" if status is not Status.SUBPROBLEM_FAILED else \
-            persistent_infeasibility(history, self.penalty, settings.feasibility_tol)
-        if evidence:
-            status = Status.INFEASIBLE  # the solver failed because the problem is infeasible, not the reverse
+        problem, history = self.problem, self.history
         simulation = self.dense_simulation(reference)
-        message = status.message
-        between = _between_node_excess(problem, simulation, settings.verify_tol)
-        if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
-            status = Status.SIMULATION_MISMATCH
-            message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
-        elif status is Status.CONVERGED and problem.between_nodes and between:
-            status = Status.VIOLATED_BETWEEN_NODES
-            message = f"{status.message}: {between}"
-        elif status is Status.SUBPROBLEM_FAILED:
-            message = f"{status.message}: {failed}"
-        elif evidence:
-            message = (f"{status.message}: {evidence}; only then did the solver fail on the ill-conditioned "
-                       f"programs ({failed})")
-        elif status is Status.INFEASIBLE_CONSTRAINTS:
-            message = f"{status.message}: {self._contradiction}"
+        status, message = conclusion(status, reference, simulation, problem=problem, model=self.model,
+                                     settings=self.settings, history=history, penalty=self.penalty,
+                                     solver=self.solver, contradiction=self._contradiction, guess=self._guess,
+                                     derivatives=self._derivatives)
         t = self.model.node_times(reference.w)
         u, p, _ = self.model.split(reference.w)
-        if status not in (Status.CONVERGED, Status.SIMULATION_MISMATCH, Status.VIOLATED_BETWEEN_NODES,
-                          Status.INFEASIBLE_CONSTRAINTS):
-            message += "; " + _defect_summary(problem, t, reference.linear.defect, settings.feasibility_tol)
-            if reference.rows is not None:
-                message += "; " + _violation_summary(problem, t, reference.rows, settings.feasibility_tol)
-        if status in (Status.MAX_ITERATIONS, Status.TIME_LIMIT) and settings.virtual_weight is not None:
-            message += _weight_hint(history, settings.virtual_weight)
-        hint = unmoved_controls(problem, self._guess, u) if status is Status.INFEASIBLE else ""
-        message += f"; {hint}" if hint else ""
-        message += derivative_finding(problem, self._derivatives, reference.x, reference.w, t, status)
         result = Result(
             t=t, x=reference.x, u=u.copy(), cost=reference.cost, status=status, message=message,
             iterations=len(history), history=history, simulation=simulation, solver=self.solver,
@@ -732,65 +617,6 @@ class _Solve:
 
 def _scaled_max(problem: Problem, defect: np.ndarray) -> float:
     return float(np.max(np.abs(defect / problem.x_scale)))
-
-
-#: A penalty weight this many times the dynamics' multipliers is flagged as a likely cause of slow progress.
-_HEAVY_PENALTY = 20.0
-
-
-def _weight_hint(history: list[Iterate], virtual_weight: float) -> str:
-    """A hint when ``virtual_weight`` dwarfs the dynamics' multipliers: the merit is then ruled by the
-    steps' second-order defects, the trust region stays tight and the iteration creeps."""
-    multipliers = [h.multiplier for h in history if math.isfinite(h.multiplier)]
-    if not multipliers or virtual_weight <= _HEAVY_PENALTY * multipliers[-1]:
-        return ""
-    largest = multipliers[-1]
-    return (f"; virtual_weight = {virtual_weight:g} is {virtual_weight / largest:.0f} times the largest "
-            f"multiplier of the linearised dynamics ({largest:.3g}), so second-order defects rule the merit: "
-            f"a weight of a few times the multiplier (e.g. virtual_weight={4.0 * largest:.3g}) may converge faster")
-
-
-def _defect_summary(problem: Problem, t: np.ndarray, defect: np.ndarray, tolerance: float) -> str:
-    """Describe the virtual control the returned iterate still needs: its size and where it sits."""
-    scaled = np.abs(defect / problem.x_scale)
-    k, j = np.unravel_index(np.argmax(scaled), scaled.shape)
-    where = np.flatnonzero(scaled.max(axis=1) > tolerance)
-    if where.size == 0:
-        return f"no virtual control needed (scaled defects <= {tolerance:.3g})"
-    return (f"residual virtual control (nonlinear defect) largest {scaled[k, j]:.3g} (scaled) in state "
-            f"{problem.state_names[j]!r} on interval {k} (t = {t[k]:.4g} to {t[k + 1]:.4g} s), "
-            f"sum {scaled.sum():.3g}, above {tolerance:.3g} on {where.size} of {problem.N} intervals "
-            f"between t = {t[where[0]]:.4g} and {t[where[-1] + 1]:.4g} s")
-
-
-def _violation_summary(problem: Problem, t: np.ndarray, rows: ElasticRows, tolerance: float) -> str:
-    """Describe the nonconvex constraints' violation the returned iterate still has: which, where, when."""
-    if rows.largest <= tolerance:
-        return f"the nonconvex constraints hold (scaled violations <= {tolerance:.3g})"
-    r = int(np.argmax(rows.value))
-    names = constraint_names(problem)
-    dt = t[1] - t[0]
-    where = "at node" if float(rows.position[r]).is_integer() else "between nodes, in interval"
-    place = int(rows.position[r]) if where == "at node" else int(rows.interval[r])
-    count = int(np.sum(rows.value > tolerance))
-    return (f"violated constraint: largest {rows.value[r]:.3g} (scaled) of '{names[rows.name[r]]}' {where} {place} "
-            f"(t = {rows.position[r] * dt:.4g} s), above {tolerance:.3g} at {count} of {rows.value.size} points")
-
-
-def _between_node_excess(problem: Problem, simulation: Simulation, tolerance: float) -> str:
-    """The constraints the dense re-simulation violates beyond ``tolerance`` (scaled), with their largest
-    violations and times; an empty string when there are none."""
-    excess = []
-    for name, value, when, size in zip(problem.path_names, simulation.path_violation, simulation.path_violation_time,
-                                       problem.path_scale, strict=True):
-        if value > tolerance * size:
-            excess.append(f"'{name}' by {value:.3g} at t = {when:.6g} s")
-    for j, (value, when) in enumerate(zip(simulation.bound_violation, simulation.bound_violation_time,
-                                          strict=True)):
-        if value > tolerance * problem.x_scale[j]:
-            unit = f" {problem.state_units[j]}" if problem.state_units[j] else ""
-            excess.append(f"bound of {problem.state_names[j]!r} by {value:.3g}{unit} at t = {when:.6g} s")
-    return "; ".join(excess)
 
 
 def _infeasibility_stalled(trace: list[tuple[float, float]], tolerance: float, window: int = 10) -> bool:

@@ -48,7 +48,7 @@ from .curvature_terms import CurvatureTerms
 from .layout import Columns, Layout, assemble, q_bounds, user_cones
 from .user_program import UserProgram
 
-__all__ = ["Subproblem", "SubproblemSolution", "linearisation_error"]
+__all__ = ["Subproblem", "SubproblemSolution"]
 
 
 @dataclass(frozen=True)
@@ -201,7 +201,7 @@ class Subproblem:
         correction : (ndarray, ndarray), optional
             A second-order correction: what the linearisation missed at a trial step, shapes
             (N, n_x) for the scaled dynamics and (R,) for the elastic rows, added to the linear
-            models' constant terms (see :func:`linearisation_error`).
+            models' constant terms (see :func:`seqcvx.iteration.step.linearisation_error`).
         mirror : float
             How much of a negative reduced-Hessian eigenvalue the Riccati convexification mirrors
             (``riccati_convexify``'s ``mirror``: 1 mirrors it, 0 lifts it to the floor only).
@@ -343,41 +343,3 @@ class Subproblem:
     def _key(virtual: bool, rows: ElasticRows | None, curvature: Curvature | None) -> tuple[bool, int, bool]:
         """Which fixed-pattern program: with virtual control or not, how many elastic rows, curved or not."""
         return (virtual, 0 if rows is None else rows.value.size, curvature is not None)
-
-
-def linearisation_error(model: FlowModel, reference_x: np.ndarray, reference_w: np.ndarray, rows: ElasticRows | None,
-                        solution: SubproblemSolution, linear: Discretization,
-                        trial_rows: ElasticRows | None) -> tuple[np.ndarray, np.ndarray]:
-    """What the linear models about a reference missed at a subproblem's solution (scaled units).
-
-    Parameters
-    ----------
-    model : FlowModel
-        The problem's dynamics on extended controls (its scales).
-    reference_x : ndarray, shape (N + 1, n_x)
-        The node states of the reference the subproblem was built about.
-    reference_w : ndarray, shape (N, n_w)
-        Its extended controls.
-    rows : ElasticRows or None
-        Its elastic rows.
-    solution : SubproblemSolution
-        The subproblem's solution (the trial point).
-    linear : Discretization
-        The dynamics' linearisation about the trial point (its ``defect`` is the nonlinear one).
-    trial_rows : ElasticRows or None
-        The nonconvex rows at the trial point (their ``value`` is the nonlinear one).
-
-    Returns
-    -------
-    dynamics : ndarray, shape (N, n_x)
-        The flow's nonlinear value minus its linear model: the trial's defect plus its virtual control.
-    rows : ndarray, shape (R,)
-        Each row's nonlinear value minus its linear model.
-    """
-    dynamics = linear.defect / model.x_scale + solution.virtual
-    if rows is None:
-        return dynamics, np.zeros(0)
-    dx, dw = (solution.x - reference_x) / model.x_scale, (solution.w - reference_w) / model.w_scale
-    step_rows = np.concatenate([dx[rows.node], dw[rows.interval]], axis=1)
-    predicted = rows.value + np.einsum("rj,rj->r", rows.coefficients, step_rows)
-    return dynamics, trial_rows.value - predicted
