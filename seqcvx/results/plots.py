@@ -3,6 +3,15 @@
 Every function returns a new :class:`matplotlib.figure.Figure`, created
 without pyplot (so nothing is registered with a GUI backend, nothing needs
 closing and ``plt.show()`` is never called); save it with ``fig.savefig(path)``.
+The figures use matplotlib's constrained layout, which keeps the title, the axes'
+labels and the legends beside the axes clear of each other at any figure size.
+
+Angles: a state whose unit is an angle (:data:`ANGLE_UNITS`: ``"rad"`` or ``"deg"``) and
+whose drawn range exceeds one turn (a wheel or a heading that turns several times) is
+drawn wrapped into (−π, π] (or (−180, 180]), the line broken where it wraps instead of
+joined by a vertical stroke across the panel; an angle that stays within a turn (a
+pendulum swung up from 0 to π) is drawn as it is.  ``wrap_angles=`` of
+:func:`plot_panels` and :func:`plot_result` chooses otherwise (see :func:`plot_panels`).
 """
 
 from __future__ import annotations
@@ -22,7 +31,12 @@ if TYPE_CHECKING:
     from ..problem.problem import Problem
     from ..transcription.simulate import Simulation
 
-__all__ = ["plot_panels", "plot_result", "plot_convergence", "plot_path"]
+__all__ = ["plot_panels", "plot_result", "plot_convergence", "plot_path", "ANGLE_UNITS"]
+
+#: The units of an angle, each with the size of one turn in it: a state in one of them may be drawn wrapped.
+ANGLE_UNITS: dict[str, float] = {"rad": 2.0 * math.pi, "deg": 360.0}
+#: Tick labels of a panel of wrapped angles, by unit: every quarter turn from -1/2 to 1/2 turn.
+_ANGLE_TICKS = {"rad": ("−π", "−π/2", "0", "π/2", "π"), "deg": ("−180", "−90", "0", "90", "180")}
 
 _BOUND_STYLE = {"color": "0.5", "linestyle": "--", "linewidth": 1.0}
 #: Legends sit to the right of the axes so they never hide a curve.
@@ -99,6 +113,65 @@ def _nodes(problem: Problem, x_nodes: np.ndarray | None) -> np.ndarray | None:
     return x_nodes
 
 
+def _wrapped_states(problem: Problem, curves: np.ndarray, wrap_angles: bool | str | Sequence[str] | None,
+                    ) -> dict[int, str]:
+    """The states drawn wrapped, by index, with their angle unit.
+
+    ``curves`` (M, n_x) are the drawn values (the dense curve, and the nodes where they are drawn); for
+    ``wrap_angles`` see :func:`plot_panels`.
+    """
+    angles = {j: unit for j, unit in enumerate(problem.state_units) if unit in ANGLE_UNITS}
+    if wrap_angles is None:
+        return {j: unit for j, unit in angles.items() if np.ptp(curves[:, j]) > ANGLE_UNITS[unit]}
+    if isinstance(wrap_angles, bool):
+        return angles if wrap_angles else {}
+    names = [wrap_angles] if isinstance(wrap_angles, str) else list(wrap_angles)
+    chosen = {}
+    for name in names:
+        if name not in problem.state_names:
+            raise ValueError(f"'wrap_angles' names {name!r}, not a state {list(problem.state_names)}.")
+        j = problem.state_names.index(name)
+        if j not in angles:
+            raise ValueError(f"'wrap_angles' names {name!r}, whose unit {problem.state_units[j]!r} is not an angle "
+                             f"({' or '.join(map(repr, ANGLE_UNITS))}).")
+        chosen[j] = angles[j]
+    return chosen
+
+
+def _wrap(values: np.ndarray, unit: str) -> tuple[np.ndarray, np.ndarray]:
+    """``values`` of an angle in ``unit`` wrapped into (−½ turn, ½ turn], and the number of turns taken off each."""
+    turn = ANGLE_UNITS[unit]
+    turns = np.ceil((values - 0.5 * turn) / turn)
+    return values - turns * turn, turns
+
+
+def _wrapped_curve(t: np.ndarray, values: np.ndarray, unit: str) -> tuple[np.ndarray, np.ndarray]:
+    """The curve ``(t, values)`` of an angle wrapped into (−½ turn, ½ turn] and broken where it wraps: between
+    two samples in different turns it runs to the edge it leaves by, a NaN breaks it, and it comes back in at
+    the opposite edge (at the times, linearly interpolated, of the first and the last crossing)."""
+    turn = ANGLE_UNITS[unit]
+    wrapped, turns = _wrap(values, unit)
+    jumps = np.flatnonzero(np.diff(turns))
+    if not jumps.size:
+        return t, wrapped
+    t_parts, y_parts, start = [], [], 0
+    for i in jumps:
+        up = 1.0 if turns[i + 1] > turns[i] else -1.0
+        leave, enter = (turns[i] + 0.5 * up) * turn, (turns[i + 1] - 0.5 * up) * turn  # the levels crossed
+        at = t[i] + (np.array([leave, enter]) - values[i]) / (values[i + 1] - values[i]) * (t[i + 1] - t[i])
+        t_parts += [t[start : i + 1], [at[0], at[0], at[1]]]
+        y_parts += [wrapped[start : i + 1], [0.5 * up * turn, np.nan, -0.5 * up * turn]]
+        start = i + 1
+    return np.concatenate([*t_parts, t[start:]]), np.concatenate([*y_parts, wrapped[start:]])
+
+
+def _angle_axis(ax: Axes, unit: str) -> None:
+    """Ticks at every quarter turn from −½ to ½ turn, and the limits just beyond, for a wrapped angle's panel."""
+    half = 0.5 * ANGLE_UNITS[unit]
+    ax.set_yticks(np.linspace(-half, half, 5), _ANGLE_TICKS[unit])
+    ax.set_ylim(-1.08 * half, 1.08 * half)
+
+
 def plot_panels(
     problem: Problem,
     simulation: Simulation,
@@ -106,6 +179,7 @@ def plot_panels(
     panels: Sequence[Sequence[str]],
     title: str | None = None,
     x_nodes: np.ndarray | None = None,
+    wrap_angles: bool | str | Sequence[str] | None = None,
 ) -> Figure:
     """Stacked panels of states and controls against time.
 
@@ -115,6 +189,11 @@ def plot_panels(
     apart to be seen (1.5 marker diameters along the axes: up to about N = 120;
     none at N = 1000, where they would merge into a band over the curve).  Finite
     bounds from ``problem.x_bounds`` and ``problem.u_bounds`` are dashed grey lines.
+    An angle state may be drawn wrapped (see ``wrap_angles``): into (−π, π] for
+    ``"rad"``, (−180, 180] for ``"deg"``, the curve broken by a gap where it wraps,
+    its nodes wrapped too, its legend entry saying so; its bounds, which hold for the
+    angle unwrapped, are then not drawn, and a panel of wrapped angles alone has its
+    ticks at every quarter turn.
 
     Parameters
     ----------
@@ -132,6 +211,11 @@ def plot_panels(
     x_nodes : ndarray, shape (N + 1, n_x), optional
         Node states (for example a solution's ``x``) marked on the state curves
         where the markers can be seen; none by default.
+    wrap_angles : bool, str, sequence of str or None
+        Which angle states (unit in :data:`ANGLE_UNITS`) are drawn wrapped.  None (the
+        default): those whose drawn range (the curve and the nodes) exceeds one turn;
+        True: every angle state; False: none; a state's name or a sequence of names:
+        those (each must be an angle state).
 
     Returns
     -------
@@ -142,8 +226,9 @@ def plot_panels(
     ------
     ValueError
         If a panel names something that is neither a state nor a control, if
-        ``panels`` is empty, or if the shapes of ``simulation`` or ``x_nodes``
-        do not match ``problem``.
+        ``panels`` is empty, if the shapes of ``simulation`` or ``x_nodes``
+        do not match ``problem``, or if ``wrap_angles`` names something that is
+        not an angle state.
     """
     layout = _normalise_panels(panels)
     states = {name: j for j, name in enumerate(problem.state_names)}
@@ -164,36 +249,46 @@ def plot_panels(
         )
     x_nodes = _nodes(problem, x_nodes)
 
-    fig = Figure(figsize=(10.0, 1.0 + 2.1 * len(layout)))
+    fig = Figure(figsize=(10.0, 1.0 + 2.1 * len(layout)), layout="constrained")
     axes = fig.subplots(len(layout), 1, sharex=True, squeeze=False)
     axes = axes[:, 0]
     if x_nodes is not None and not _markers_visible(axes[0], problem.N + 1):
         x_nodes = None
+    x_fine = np.asarray(simulation.x_fine, dtype=float)
+    wrapped = _wrapped_states(problem, x_fine if x_nodes is None else np.vstack([x_fine, x_nodes]), wrap_angles)
     u_step = np.vstack([u, u[-1:]])  # repeat the last value so the final interval is drawn
     for ax, names in zip(axes, layout, strict=True):
+        labels = []
         for name in names:
             if name in states:
                 j = states[name]
+                unit = wrapped.get(j)
                 label = _label(name, problem.state_units[j])
-                (line,) = ax.plot(simulation.t_fine, simulation.x_fine[:, j], label=label)
+                labels.append(label if unit is None else f"{label} (wrapped)")
+                curve = (simulation.t_fine, x_fine[:, j]) if unit is None else \
+                    _wrapped_curve(simulation.t_fine, x_fine[:, j], unit)
+                (line,) = ax.plot(*curve, label=label if unit is None else
+                                  f"{label}, wrapped to ({_ANGLE_TICKS[unit][0]}, {_ANGLE_TICKS[unit][-1]}]")
                 if x_nodes is not None:
-                    ax.plot(t, x_nodes[:, j], "o", markersize=_MARKER_SIZE, color=line.get_color(),
-                            label=f"{label} (nodes)")
-                _draw_bounds(ax, name, problem.x_bounds[0][j], problem.x_bounds[1][j])
+                    nodes = x_nodes[:, j] if unit is None else _wrap(x_nodes[:, j], unit)[0]
+                    ax.plot(t, nodes, "o", markersize=_MARKER_SIZE, color=line.get_color(), label=f"{label} (nodes)")
+                if unit is None:
+                    _draw_bounds(ax, name, problem.x_bounds[0][j], problem.x_bounds[1][j])
             else:
                 j = controls[name]
                 label = _label(name, problem.control_units[j])
+                labels.append(label)
                 ax.step(t, u_step[:, j], where="post", label=label)
                 _draw_bounds(ax, name, problem.u_bounds[0][j], problem.u_bounds[1][j])
-        ax.set_ylabel(", ".join(
-            _label(n, problem.state_units[states[n]] if n in states
-                   else problem.control_units[controls[n]]) for n in names))
+        units = {wrapped.get(states.get(name, -1)) for name in names}
+        if len(units) == 1 and None not in units:  # wrapped angles of one unit alone
+            _angle_axis(ax, units.pop())
+        ax.set_ylabel(", ".join(labels))
         ax.grid(True, alpha=0.4)
         _legend(ax)
     axes[-1].set_xlabel("Time [s]")
     axes[-1].set_xlim(t[0], t[-1])
     fig.suptitle(problem.name if title is None else title)
-    fig.tight_layout()
     return fig
 
 
@@ -203,6 +298,7 @@ def plot_result(
     *,
     panels: Sequence[Sequence[str]] | None = None,
     title: str | None = None,
+    wrap_angles: bool | str | Sequence[str] | None = None,
 ) -> Figure:
     """Plot a solution: its re-simulation, with the solution's nodes marked.
 
@@ -217,6 +313,9 @@ def plot_result(
         per state.
     title : str, optional
         Figure title; defaults to the problem name, the cost and the status.
+    wrap_angles : bool, str, sequence of str or None
+        Which angle states are drawn wrapped into (−π, π] (or (−180, 180]); None (the default):
+        those whose drawn range exceeds one turn (see :func:`plot_panels`).
 
     Returns
     -------
@@ -226,7 +325,8 @@ def plot_result(
         panels = [(name,) for name in problem.control_names] + [(name,) for name in problem.state_names]
     if title is None:
         title = f"{problem.name}: cost {float(result.cost):.6g} ({result.status.name.lower()})"
-    return plot_panels(problem, result.simulation, panels=panels, title=title, x_nodes=result.x)
+    return plot_panels(problem, result.simulation, panels=panels, title=title, x_nodes=result.x,
+                       wrap_angles=wrap_angles)
 
 
 def _state_index(problem: Problem, state: str | int, name: str) -> int:
@@ -310,7 +410,7 @@ def plot_path(
             raise ValueError(f"'goal' must be a finite pair (x, y), got {goal!r}.")
     x_nodes = _nodes(problem, x_nodes)
     fine = np.asarray(simulation.x_fine, dtype=float)
-    fig = Figure(figsize=(8.0, 6.0))
+    fig = Figure(figsize=(8.0, 6.0), layout="constrained")
     ax = fig.subplots()
     (line,) = ax.plot(fine[:, jx], fine[:, jy], label="path (re-simulated)")
     if x_nodes is not None and _markers_visible(ax, problem.N + 1):
@@ -330,7 +430,6 @@ def plot_path(
     ax.grid(True, alpha=0.4)
     _legend(ax)
     fig.suptitle(problem.name if title is None else title)
-    fig.tight_layout()
     return fig
 
 
@@ -381,7 +480,7 @@ def plot_convergence(result: _Solution) -> Figure:
         ("step (scaled)", [("step", np.array([h.step for h in history], dtype=float))]),
         ("trust weight", [("trust weight", np.array([h.trust_weight for h in history], dtype=float))]),
     ]
-    fig = Figure(figsize=(10.0, 9.0))
+    fig = Figure(figsize=(10.0, 9.0), layout="constrained")
     axes = fig.subplots(len(series), 1, sharex=True)
     rejected = ~accepted & ~failed
     markers = _markers_visible(axes[0], len(it))
@@ -416,5 +515,4 @@ def plot_convergence(result: _Solution) -> Figure:
         axes[-1].set_xlim(0.5, it[-1] + 0.5)
     fig.suptitle(f"Convergence ({result.solver}): {result.status.name.lower()}, "
                  f"{result.iterations} iterations")
-    fig.tight_layout()
     return fig

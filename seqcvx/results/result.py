@@ -6,6 +6,7 @@ import dataclasses
 import enum
 import math
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -209,14 +210,22 @@ class Result:
         """
         return write_archive(path, dataclasses.replace(self, problem=SavedProblem.of(self.problem)))
 
-    def plot(self, **options: object) -> Figure:
+    def plot(self, *, panels: Sequence[Sequence[str]] | None = None, title: str | None = None,
+             wrap_angles: bool | str | Sequence[str] | None = None) -> Figure:
         """Figure of the solution: states and controls against time, with their bounds,
-        the nodes, and the re-simulated curves between them.
+        the nodes, and the re-simulated curves between them (see :func:`seqcvx.results.plots.plot_result`).
 
         Parameters
         ----------
-        **options
-            Passed to :func:`seqcvx.results.plots.plot_result` (``panels``, ``title``).
+        panels : sequence of sequence of str, optional
+            The names drawn in each panel, top to bottom; by default one panel per control, then
+            one per state (see :func:`seqcvx.results.plots.plot_panels`).
+        title : str, optional
+            Figure title; defaults to the problem name, the cost and the status.
+        wrap_angles : bool, str, sequence of str or None
+            Which angle states (unit ``"rad"`` or ``"deg"``) are drawn wrapped into (−π, π] (or
+            (−180, 180]), the line broken where it wraps.  None (the default): those whose drawn
+            range exceeds one turn; True: all; False: none; names: those.
 
         Returns
         -------
@@ -224,7 +233,7 @@ class Result:
         """
         from .plots import plot_result
 
-        return plot_result(self, self.problem, **options)
+        return plot_result(self, self.problem, panels=panels, title=title, wrap_angles=wrap_angles)
 
     def plot_path(self, x: str | int, y: str | int, **options: object) -> Figure:
         """Figure of one state against another (e.g. a vehicle's x-y path): the re-simulated

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     from ..results.result import Result
 
@@ -110,17 +111,29 @@ class SweepRow:
         return {"index": self.index, **self.point, **{name: getattr(self, name) for name in OUTCOME_COLUMNS}}
 
 
-def _mark_edges(ax: Axes, rows: list[dict[str, Any]], x: str, y: str, color: str) -> None:
-    """Ring and label, with its ``x``, each solved point of a line (sorted by ``x``) next to an unsolved one."""
-    for before, after in itertools.pairwise(rows):
-        if before["success"] == after["success"]:
-            continue
-        edge = after if after["success"] else before
-        ax.plot(edge[x], edge[y], "o", markersize=11, markerfacecolor="none", markeredgecolor=color)
-        # Success begins at the edge: label on its right; success ends there: on its left.
-        ax.annotate(f"{x} = {edge[x]:g}", (edge[x], edge[y]), textcoords="offset points",
-                    xytext=(10, -4) if edge is after else (-10, -4), ha="left" if edge is after else "right",
-                    va="top", fontsize="small", color=color)
+#: Markers of the points not solved, one per status in the order the statuses first appear.
+_UNSOLVED_MARKERS = ("x", "+", "^", "v", "s", "D")
+
+
+def _edges(rows: list[dict[str, Any]], x: str, y: str) -> list[tuple[float, float]]:
+    """The ``(x, y)`` of each solved point of a line (sorted by ``x``) next to an unsolved one."""
+    edges = [after if after["success"] else before for before, after in itertools.pairwise(rows)
+             if before["success"] != after["success"]]
+    return [(edge[x], edge[y]) for edge in edges]
+
+
+def _mark_edges(ax: Axes, edges: list[tuple[float, float, str]], x: str) -> None:
+    """Ring each edge point ``(x, y, colour)`` and label it with its ``x``, on the side of the point that faces the
+    middle of the axes (so that the label stays inside them whatever the axes' limits: call this last)."""
+    for value, y_value, color in edges:
+        ax.plot(value, y_value, "o", markersize=11, markerfacecolor="none", color=color)
+    ax.get_xlim(), ax.get_ylim()  # settle the limits the rings may have moved
+    for value, y_value, color in edges:
+        across, up = ax.transAxes.inverted().transform(ax.transData.transform((value, y_value)))
+        right, above = across < 0.5, up < 0.5
+        ax.annotate(f"{x} = {value:g}", (value, y_value), textcoords="offset points",
+                    xytext=(10 if right else -10, 6 if above else -6), ha="left" if right else "right",
+                    va="bottom" if above else "top", fontsize="small", color=color)
 
 
 def _csv_value(value: Any) -> Any:
@@ -270,10 +283,12 @@ class SweepTable:
              xlabel: str | None = None, ylabel: str | None = None, title: str | None = None) -> Figure:
         """Figure of column ``y`` against column ``x``, one line per value of ``by``.
 
-        Points that did not succeed have no ``y`` worth drawing: they are crosses along the
-        bottom of the axes, one legend entry per status.  Where success changes between two
-        neighbouring points of a line (the edge of the feasible region, say), the successful
-        one is ringed and labelled with its ``x``.
+        Points that did not succeed have no ``y`` worth drawing: they are marked along the
+        bottom of the axes in their line's colour, one marker and one legend entry per status
+        (the entry shows the marker in the colour of each line that has such points).  Where
+        success changes between two neighbouring points of a line (the edge of the feasible
+        region, say), the successful one is ringed and labelled with its ``x``, on the side
+        facing the middle of the axes so that the label stays inside them.
 
         Parameters
         ----------
@@ -291,6 +306,7 @@ class SweepTable:
         matplotlib.figure.Figure
         """
         from matplotlib.figure import Figure
+        from matplotlib.legend_handler import HandlerTuple
 
         groups = [by] if isinstance(by, str) else list(by or ())
         for name in (x, y, *groups):
@@ -301,7 +317,9 @@ class SweepTable:
         lines: dict[tuple, list[dict[str, Any]]] = {}
         for row in self.to_dicts():
             lines.setdefault(tuple(row[name] for name in groups), []).append(row)
-        statuses: dict[str, None] = {}
+        unsolved: dict[str, list[Line2D]] = {}  # status -> its markers, one per line that has such points
+        markers: dict[str, str] = {}
+        edges = []
         for number, (key, rows) in enumerate(lines.items()):
             rows = sorted(rows, key=lambda row: row[x])
             label = ", ".join(f"{name} = {value:g}" if isinstance(value, (int, float)) else f"{name} = {value}"
@@ -309,19 +327,24 @@ class SweepTable:
             good = [row for row in rows if row["success"]]
             (line,) = ax.plot([row[x] for row in good], [row[y] for row in good], "o-", markersize=4, label=label)
             color = line.get_color()
-            failed = [row for row in rows if not row["success"]]
-            if failed:
-                ax.plot([row[x] for row in failed], [0.03 + 0.03 * number] * len(failed), "x", color=color,
-                        markersize=7, transform=ax.get_xaxis_transform())  # a row of crosses per line, at the bottom
-            statuses.update(dict.fromkeys(row["status"] for row in failed))
-            _mark_edges(ax, rows, x, y, color)
-        for status in statuses:
-            ax.plot([], [], "x", color="0.3", label=f"not solved: {status}")
+            for status in dict.fromkeys(row["status"] for row in rows if not row["success"]):
+                marker = markers.setdefault(status, _UNSOLVED_MARKERS[len(markers) % len(_UNSOLVED_MARKERS)])
+                at = [row[x] for row in rows if not row["success"] and row["status"] == status]
+                # A row of markers per line, along the bottom of the axes.
+                (marks,) = ax.plot(at, [0.03 + 0.03 * number] * len(at), marker, color=color, markersize=7,
+                                   linestyle="none", transform=ax.get_xaxis_transform(),
+                                   label="_unsolved" if status in unsolved else f"not solved: {status}")
+                unsolved.setdefault(status, []).append(marks)
+            edges += [(value, y_value, color) for value, y_value in _edges(rows, x, y)]
+        _mark_edges(ax, edges, x)
         ax.set_xlabel(xlabel or x)
         ax.set_ylabel(ylabel or y)
         if title:
             ax.set_title(title)
         ax.grid(True, alpha=0.3)
-        if any(text and not text.startswith("_") for text in ax.get_legend_handles_labels()[1]):
-            ax.legend(fontsize="small")
+        statuses = {f"not solved: {status}": tuple(marks) for status, marks in unsolved.items()}
+        entries = sorted(zip(*ax.get_legend_handles_labels(), strict=True), key=lambda entry: entry[1] in statuses)
+        if entries:  # the lines, then the statuses, each with its markers in the colours of the lines that have them
+            ax.legend([statuses.get(text, handle) for handle, text in entries], [text for _, text in entries],
+                      handler_map={tuple: HandlerTuple(ndivide=None)}, fontsize="small")
         return ax.figure
