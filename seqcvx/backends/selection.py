@@ -18,8 +18,15 @@ __all__ = ["AUTO", "SolverChoice", "available_solvers", "choose_solver", "make_b
 #: The name that lets seqcvx pick the fastest verified back-end for the program's cones.
 AUTO = "auto"
 
-#: The native back-ends: name -> (module that must import, class).
-_NATIVE = {"piqp": ("piqp", PIQPBackend), "clarabel": ("clarabel", ClarabelBackend), "osqp": ("osqp", OSQPBackend)}
+#: Every cone kind a :class:`~seqcvx.backends.ConicProgram` may hold.
+_ALL_CONES = frozenset({"zero", "nonneg", "soc", "exp", "psd", "pow"})
+
+#: The cone kinds :class:`~seqcvx.backends.cvxpy_backend.CvxpyBackend` hands to a cvxpy solver.
+_CVXPY_CONES = frozenset({"zero", "nonneg", "soc"})
+
+#: The native back-ends: name -> (module that must import, class, the cone kinds it takes).
+_NATIVE = {"piqp": ("piqp", PIQPBackend, QP_CONES), "clarabel": ("clarabel", ClarabelBackend, _ALL_CONES),
+           "osqp": ("osqp", OSQPBackend, QP_CONES)}
 
 
 def _importable(module: str) -> bool:
@@ -30,38 +37,57 @@ def _importable(module: str) -> bool:
     return True
 
 
-def _handles_qp(solver: str) -> bool:
-    """Whether the cvxpy solver named ``solver`` can solve a QP: natively, or as a cone
-    program with second-order cones (a linear-programming solver cannot)."""
+def _cvxpy_cones(solver: str) -> frozenset[str]:
+    """The cone kinds the cvxpy solver named ``solver`` (cvxpy's upper-case name) can take under the
+    subproblems' quadratic objective: a QP solver those of a QP; a cone solver with second-order cones
+    (into which cvxpy turns a quadratic objective) those of its cones the cvxpy back-end hands it; a
+    linear-programming solver (``"SCIPY"``, HiGHS's LP interface) none."""
     from cvxpy.constraints import SOC
     from cvxpy.reductions.solvers.defines import SOLVER_MAP_CONIC, SOLVER_MAP_QP
 
+    kinds = set(QP_CONES) if solver in SOLVER_MAP_QP else set()
     conic = SOLVER_MAP_CONIC.get(solver)
-    return solver in SOLVER_MAP_QP or (conic is not None and SOC in conic.SUPPORTED_CONSTRAINTS)
+    if conic is not None and SOC in conic.SUPPORTED_CONSTRAINTS:
+        kinds |= _CVXPY_CONES
+    return frozenset(kinds)
 
 
 @functools.cache
-def _installed() -> tuple[str, ...]:
-    """The installed back-ends, found once per process (asking cvxpy takes milliseconds)."""
+def _installed() -> dict[str, frozenset[str]]:
+    """The installed back-ends that can solve a QP and the cone kinds each takes, found once per process
+    (asking cvxpy takes milliseconds)."""
     import cvxpy as cp
 
-    native = [name for name, (module, _) in _NATIVE.items() if _importable(module)]
-    others = sorted(s.lower() for s in cp.installed_solvers() if s.lower() not in _NATIVE and _handles_qp(s))
-    return (AUTO, *native, *others)
+    native = {name: cones for name, (module, _, cones) in _NATIVE.items() if _importable(module)}
+    others = {name.lower(): _cvxpy_cones(name) for name in cp.installed_solvers() if name.lower() not in _NATIVE}
+    return {AUTO: _ALL_CONES, **native, **{name: others[name] for name in sorted(others) if QP_CONES <= others[name]}}
 
 
-def available_solvers() -> list[str]:
-    """Names accepted by the ``solver`` argument of :func:`~seqcvx.solve`.
+def available_solvers(cones: Iterable[str] = QP_CONES) -> list[str]:
+    """Names accepted by the ``solver`` argument of :func:`~seqcvx.solve` for subproblems with the cone kinds ``cones``.
+
+    A solver is offered when it can take the subproblems' class: a quadratic objective under linear
+    constraints (a QP), with the other cones the user's constraints need.
+
+    Parameters
+    ----------
+    cones : iterable of str
+        The cone kinds the subproblems need (``"zero"``, ``"nonneg"``, ``"soc"``, ...); the zero and
+        non-negative cones of every subproblem are added.  The default is a QP's.
 
     Returns
     -------
     list of str
         ``"auto"`` (PIQP when the subproblems are QPs, Clarabel when the constraints need
-        other cones; see :func:`choose_solver`), the native back-ends that import
-        (``"piqp"``, ``"clarabel"``, ``"osqp"``), then every other installed cvxpy solver
-        that can solve a QP (not a pure LP solver such as ``"scipy"``), sorted, in lower case.
+        other cones; see :func:`choose_solver`), the native back-ends that import and take the
+        cones (``"piqp"``, ``"clarabel"``, ``"osqp"``; only Clarabel takes other cones than a
+        QP's), then, sorted and in lower case, every other installed cvxpy solver that takes a
+        quadratic objective and the cones: cvxpy's QP solvers for a QP (``"highs"``), its cone
+        solvers with second-order cones (``"scs"``) for second-order cones too; never a
+        linear-programming solver (``"scipy"``).
     """
-    return list(_installed())
+    needed = QP_CONES | set(cones)
+    return [name for name, kinds in _installed().items() if needed <= kinds]
 
 
 @dataclass(frozen=True)
@@ -91,7 +117,7 @@ def choose_solver(name: str, cones: Iterable[str] = QP_CONES) -> SolverChoice:
     Parameters
     ----------
     name : str
-        Solver name, case-insensitive; one of :func:`available_solvers`.
+        Solver name, case-insensitive; one of :func:`available_solvers` of ``cones``.
     cones : iterable of str
         The cone kinds the programs need (``"zero"``, ``"nonneg"``, ``"soc"``, ...); the
         default is a QP's.
@@ -106,17 +132,27 @@ def choose_solver(name: str, cones: Iterable[str] = QP_CONES) -> SolverChoice:
     Raises
     ------
     SolverUnavailableError
-        If ``name`` is not a string or not an available solver (the message lists those that are).
+        If ``name`` is not a string, not an installed solver, or one that cannot take ``cones``
+        (the message lists those that can).
     """
     if not isinstance(name, str):
         raise SolverUnavailableError(f"'solver' must be a string, got {name!r}.")
-    key = name.lower()
-    available = available_solvers()
+    key, cones = name.lower(), set(cones)
+    available = available_solvers(cones)
+    installed = _installed()
+    if key not in installed:
+        raise SolverUnavailableError(f"'solver' must be one of the installed solvers {available} (those that can "
+                                     f"solve these subproblems), got {name!r}.")
     if key not in available:
-        raise SolverUnavailableError(f"'solver' must be one of the installed solvers {available}, got {name!r}.")
+        kinds = installed[key]
+        handles = "only linear constraints" if kinds == QP_CONES else \
+            f"only {', '.join(sorted(kinds - QP_CONES))} cones besides linear constraints"
+        raise SolverUnavailableError(f"solver {name!r} handles {handles}, but the constraints need "
+                                     f"{sorted(cones - kinds)} cones; use solver='clarabel' (the solvers that "
+                                     f"take them: {available}).")
     if key != AUTO:
         return SolverChoice(key)
-    others = sorted(set(cones) - QP_CONES)
+    others = sorted(cones - QP_CONES)
     if others:
         return SolverChoice("clarabel", f"auto: the constraints need {', '.join(others)} cones")
     if "piqp" in available:
