@@ -277,3 +277,19 @@ def test_bad_gear_ratio_bounds_exit_2(capsys, argv, expected):
     assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert expected in err and "Traceback" not in err
+
+
+def test_car_saves_its_result_and_draws_a_path(capsys, tmp_path):
+    saved, figure = tmp_path / "car.npz", tmp_path / "path.png"
+    assert main(["car", "--nodes", "20", "-q", "--save", str(saved), "--plot-path", "x", "omega",
+                 "--plot", str(figure)]) == 0
+    energy = _energy(capsys.readouterr().out)
+    result = seqcvx.load_result(saved)
+    assert result.cost == pytest.approx(energy, rel=1e-9) and result.problem.name == "electric car"
+    assert figure.read_bytes()[:8] == PNG_MAGIC
+    assert main(["show", str(saved)]) == 0
+    assert f"  cost                      = {energy:.10g}\n" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_info:
+        main(["car", "--nodes", "20", "--plot-path", "x", "v", "--plot", str(figure)])
+    assert exit_info.value.code == 2
+    assert "argument --plot-path: 'v' is not a state; the states are i, omega, x, e" in capsys.readouterr().err
