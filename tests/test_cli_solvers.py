@@ -7,7 +7,9 @@ import cvxpy as cp
 import pytest
 
 import seqcvx
-from seqcvx.backends import available_solvers, choose_solver
+from seqcvx.backends import SOLVED, ConicProgram, available_solvers, choose_solver
+from seqcvx.backends.cvxpy_backend import CvxpyBackend
+from seqcvx.backends.selection import UNRELIABLE
 from seqcvx.cli.main import build_parser, main
 from seqcvx.models import double_integrator_energy
 
@@ -37,17 +39,41 @@ def test_the_offer_follows_the_cones():
     qp, soc, exp = available_solvers(), available_solvers(["soc"]), available_solvers(["exp", "soc"])
     assert qp[:4] == ["auto", "piqp", "clarabel", "osqp"]
     assert set(exp) == {"auto", "clarabel"} and set(exp) < set(soc) < set(qp)
-    assert "highs" in qp and "highs" not in soc  # cvxpy's HiGHS takes QPs, no cones
+    assert "highs" not in qp  # cvxpy's HiGHS takes QPs on paper, but fails on the subproblems
     assert "scs" in soc and "scs" not in exp  # SCS through cvxpy: the cones the cvxpy back-end hands it
     assert "SCIPY" in cp.installed_solvers() and "scipy" not in qp  # a linear-programming solver, never
 
 
-def test_a_solver_that_cannot_take_the_cones_is_refused_naming_those_that_can():
+def _first_car_program() -> ConicProgram:
+    """The program of the car's first subproblem at N = 100, as a cvxpy solver receives it."""
+    programs = []
+    original = CvxpyBackend.solve
+
+    def record(self, program, **options):
+        programs.append(program)
+        return original(self, program, **options)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(CvxpyBackend, "solve", record)
+        seqcvx.solve(seqcvx.electric_car(100), solver="scs", max_iterations=1)
+    return programs[0]
+
+
+@pytest.mark.skipif("HIGHS" not in cp.installed_solvers(), reason="cvxpy's HiGHS is not installed")
+def test_highs_still_fails_on_the_subproblems_it_is_refused_for():
+    """The measured reason HiGHS is not offered: on the car's first subproblem its QP solver fails where
+    Clarabel (through the same cvxpy code) solves it; if a HiGHS release mends it, this fails and HiGHS
+    can be offered again."""
+    program = _first_car_program()
+    assert CvxpyBackend("clarabel").solve(program, accuracy=1e-8).status in SOLVED
+    assert CvxpyBackend("highs").solve(program, accuracy=1e-8).status.startswith("error")
     with pytest.raises(seqcvx.SolverUnavailableError) as info:
-        choose_solver("highs", ["soc"])
-    assert str(info.value) == ("solver 'highs' handles only linear constraints, but the constraints need ['soc'] "
-                               f"cones; use solver='clarabel' (the solvers that take them: "
-                               f"{available_solvers(['soc'])}).")
+        seqcvx.solve(seqcvx.double_integrator(4), solver="HiGHS")
+    assert str(info.value) == (f"solver 'HiGHS' is not offered: {UNRELIABLE['highs']}; use one of "
+                               f"{available_solvers()}.")
+
+
+def test_a_solver_that_cannot_take_the_cones_is_refused_naming_those_that_can():
     with pytest.raises(seqcvx.SolverUnavailableError, match=r"solver 'scs' handles only soc cones besides linear "
                                                            r"constraints, but the constraints need \['exp'\] cones"):
         choose_solver("scs", ["exp"])

@@ -13,7 +13,7 @@ from .osqp_backend import OSQPBackend
 from .piqp_backend import PIQPBackend
 from .program import QP_CONES
 
-__all__ = ["AUTO", "SolverChoice", "available_solvers", "choose_solver", "make_backend"]
+__all__ = ["AUTO", "UNRELIABLE", "SolverChoice", "available_solvers", "choose_solver", "make_backend"]
 
 #: The name that lets seqcvx pick the fastest verified back-end for the program's cones.
 AUTO = "auto"
@@ -23,6 +23,14 @@ _ALL_CONES = frozenset({"zero", "nonneg", "soc", "exp", "psd", "pow"})
 
 #: The cone kinds :class:`~seqcvx.backends.cvxpy_backend.CvxpyBackend` hands to a cvxpy solver.
 _CVXPY_CONES = frozenset({"zero", "nonneg", "soc"})
+
+#: cvxpy solvers that take the subproblems' class on paper but fail on the project's own subproblems, with what
+#: was measured; they are not offered (``tests/test_cli_solvers.py`` checks that each still fails so).
+UNRELIABLE = {
+    "highs": "its active-set QP solver fails on the electric car's first subproblem at N = 100 (it claims "
+             "optimality with primal infeasibilities up to 4.9e-5 and ends 'Solve error') where PIQP, Clarabel "
+             "and OSQP solve it",
+}
 
 #: The native back-ends: name -> (module that must import, class, the cone kinds it takes).
 _NATIVE = {"piqp": ("piqp", PIQPBackend, QP_CONES), "clarabel": ("clarabel", ClarabelBackend, _ALL_CONES),
@@ -59,7 +67,8 @@ def _installed() -> dict[str, frozenset[str]]:
     import cvxpy as cp
 
     native = {name: cones for name, (module, _, cones) in _NATIVE.items() if _importable(module)}
-    others = {name.lower(): _cvxpy_cones(name) for name in cp.installed_solvers() if name.lower() not in _NATIVE}
+    others = {name.lower(): _cvxpy_cones(name) for name in cp.installed_solvers()
+              if name.lower() not in _NATIVE and name.lower() not in UNRELIABLE}
     return {AUTO: _ALL_CONES, **native, **{name: others[name] for name in sorted(others) if QP_CONES <= others[name]}}
 
 
@@ -82,9 +91,9 @@ def available_solvers(cones: Iterable[str] = QP_CONES) -> list[str]:
         other cones; see :func:`choose_solver`), the native back-ends that import and take the
         cones (``"piqp"``, ``"clarabel"``, ``"osqp"``; only Clarabel takes other cones than a
         QP's), then, sorted and in lower case, every other installed cvxpy solver that takes a
-        quadratic objective and the cones: cvxpy's QP solvers for a QP (``"highs"``), its cone
-        solvers with second-order cones (``"scs"``) for second-order cones too; never a
-        linear-programming solver (``"scipy"``).
+        quadratic objective and the cones: its cone solvers with second-order cones (``"scs"``),
+        its QP solvers for a QP; never a linear-programming solver (``"scipy"``), nor one of
+        :data:`UNRELIABLE` (``"highs"``: measured to fail on the subproblems).
     """
     needed = QP_CONES | set(cones)
     return [name for name, kinds in _installed().items() if needed <= kinds]
@@ -140,6 +149,8 @@ def choose_solver(name: str, cones: Iterable[str] = QP_CONES) -> SolverChoice:
     key, cones = name.lower(), set(cones)
     available = available_solvers(cones)
     installed = _installed()
+    if key in UNRELIABLE:
+        raise SolverUnavailableError(f"solver {name!r} is not offered: {UNRELIABLE[key]}; use one of {available}.")
     if key not in installed:
         raise SolverUnavailableError(f"'solver' must be one of the installed solvers {available} (those that can "
                                      f"solve these subproblems), got {name!r}.")
