@@ -26,7 +26,7 @@ matplotlib.use("Agg")
 import numpy as np  # noqa: E402
 
 import seqcvx  # noqa: E402
-from seqcvx.cli.main import car_summary  # noqa: E402
+from seqcvx.cli.car import car_summary  # noqa: E402
 from seqcvx.models import SEED_PANELS, electric_car, seed_pulse  # noqa: E402
 from seqcvx.results.plots import plot_convergence, plot_panels  # noqa: E402
 

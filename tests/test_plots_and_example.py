@@ -21,7 +21,7 @@ from matplotlib.patches import Circle  # noqa: E402
 
 import seqcvx  # noqa: E402
 import seqcvx.results.plots  # noqa: E402
-from seqcvx.cli.main import car_summary  # noqa: E402
+from seqcvx.cli.car import car_summary  # noqa: E402
 from seqcvx.models import SEED_PANELS  # noqa: E402
 from seqcvx.results.plots import plot_convergence, plot_panels, plot_path  # noqa: E402
 

@@ -16,7 +16,6 @@ import importlib
 import os
 import sys
 from collections.abc import Collection, Sequence
-from typing import Any
 
 from .. import __version__
 
@@ -90,12 +89,3 @@ def main(argv: Sequence[str] | None = None) -> int:
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
 
-
-def __getattr__(name: str) -> Any:
-    """``car_summary``, which this module held before the commands had modules of their own
-    (:func:`seqcvx.cli.car.car_summary`), imported on first use."""
-    if name == "car_summary":
-        from .car import car_summary
-
-        return car_summary
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
