@@ -8,6 +8,7 @@ import contextlib
 import importlib
 import inspect
 import io
+import json
 import re
 import shlex
 import subprocess
@@ -73,15 +74,20 @@ def test_the_picture_is_committed():
     assert (ROOT / path).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_the_test_command_is_the_ci_script():
-    """The README's second opening command runs the steps of .ci/run (without its --quiet)."""
+def test_the_test_commands_are_the_ci_script():
+    """The README's second opening command is the steps of .ci/run (without its --quiet) up to its first pytest
+    step, all but the slow tests; .ci/run's only other step, the slow tests (-m slow: together, every test), is the
+    one the README's section on the tests gives."""
     steps = []
     for line in (ROOT / ".ci" / "run").read_text().splitlines():
         line = line.strip()
         if not line or line.startswith(("#", "set ", "cd ")):
             continue
         steps.append(line.replace("source ", ". ").replace(" --quiet", ""))
-    assert any(block.strip() == " && ".join(steps) for block in _blocks("bash")), " && ".join(steps)
+    *opening, slow = steps
+    assert opening[-1] == 'python -m pytest -q -n auto -m "not slow"' and slow == "python -m pytest -q -n auto -m slow"
+    assert any(block.strip() == " && ".join(opening) for block in _blocks("bash")), " && ".join(opening)
+    assert slow in SECTIONS["Tests and comparison scripts"]
 
 
 @pytest.mark.parametrize("index", range(len(PYTHON_BLOCKS)))
@@ -181,17 +187,42 @@ def _commands() -> list[list[str]]:
     return commands
 
 
+#: Runs each script named on its command line as ``python SCRIPT --help`` does (as ``__main__``, its folder first on
+#: ``sys.path``), all in one fresh interpreter (one start-up and one import of seqcvx, cvxpy and matplotlib, not one
+#: per script), and prints ``{script: [exit status, what it printed]}`` as JSON; the status is None for a script
+#: that did not exit.
+HELP_OF_EACH = """
+import contextlib, io, json, os, runpy, sys
+helps = {}
+for script in sys.argv[1:]:
+    sys.argv, out, status = [script, "--help"], io.StringIO(), None
+    sys.path.insert(0, os.path.dirname(os.path.abspath(script)))
+    with contextlib.redirect_stdout(out):
+        try:
+            runpy.run_path(script, run_name="__main__")
+        except SystemExit as stop:
+            status = stop.code
+    sys.path.pop(0)
+    helps[script] = [status, out.getvalue()]
+print(json.dumps(helps))
+"""
+
+
 def test_scripts_in_the_readme_accept_the_options_it_gives_them():
     scripts = {}
     for words in _commands():
         if words[:1] == ["python"] and len(words) > 1 and words[1].startswith("examples/"):
             scripts.setdefault(words[1], set()).update(w for w in words[2:] if w.startswith("--"))
     assert {"examples/electric_car.py", "examples/compare_solvers.py", "examples/scaling.py"} <= set(scripts)
+    run = subprocess.run([sys.executable, "-c", HELP_OF_EACH, *sorted(scripts)], cwd=ROOT, capture_output=True,
+                         text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    helps = json.loads(run.stdout)
+    assert sorted(helps) == sorted(scripts)
     for script, options in sorted(scripts.items()):
-        run = subprocess.run([sys.executable, script, "--help"], cwd=ROOT, capture_output=True, text=True,
-                             timeout=120)
-        assert run.returncode == 0, run.stderr
-        unknown = {option for option in options if not re.search(rf"(?<![\w-]){option}(?![\w-])", run.stdout)}
+        status, text = helps[script]
+        assert status == 0, f"{script} --help: exit status {status}, {run.stderr}"
+        unknown = {option for option in options if not re.search(rf"(?<![\w-]){option}(?![\w-])", text)}
         assert not unknown, f"{script} has no option {sorted(unknown)}"
 
 
