@@ -1,7 +1,11 @@
 """seqcvx on the test set with default options, against CasADi + IPOPT on the same transcription from the same guess
 (``examples/problem_set.py``): a verified ``CONVERGED`` at IPOPT's cost (1e-5 relative) or lower, within issue 10's
 iteration targets (40 per problem, median 20), the constraints met at the nodes and, with ``between_nodes``, between
-them.  The car at N = 2000 and 5000 is left to the script (``python examples/problem_set.py --only car``)."""
+them.  The car at N = 2000 and 5000 is left to the script (``python examples/problem_set.py --only car``).
+
+Each case's row is computed once, when a test first needs it; the module's tests run on one xdist worker
+(``xdist_group``), so under ``-n`` the rows are not computed twice.  The cases whose row takes 10 s or more are
+marked slow, and so is the median, which needs every row."""
 
 from __future__ import annotations
 
@@ -26,16 +30,36 @@ MISSED = {"goddard_rocket": 90, "pendulum 10 s, 2 Nm": 65}
 #: The cases run here: all but the largest cars.
 CASES = [case for case in problem_set.CASES if case.N <= 1000 and case.name != "car_between_nodes"
          or case.name == "car_between_nodes" and case.N == 100]
+#: The cases whose row takes 10 s or more on one core: IPOPT's 1130 iterations on the 8 s pendulum (19 s), the
+#: rocket landing (10 s; tests/test_path_constraints.py solves it too, with and against IPOPT, in the quick tests).
+SLOW = {"pendulum 8 s, 3 Nm", "rocket_landing"}
+
+pytestmark = pytest.mark.xdist_group("problem_set")
 
 
 @pytest.fixture(scope="module")
-def rows():
-    return {(case.name, case.N): problem_set.run(case, 1, "auto") for case in CASES}
+def row_of():
+    """``row_of(case)``: the row of ``problem_set.run`` for the case, computed at the first call."""
+    rows = {}
+
+    def row_of(case):
+        if (case.name, case.N) not in rows:
+            rows[case.name, case.N] = problem_set.run(case, 1, "auto")
+        return rows[case.name, case.N]
+
+    return row_of
 
 
-@pytest.mark.parametrize("case", CASES, ids=[f"{case.name}-{case.N}" for case in CASES])
-def test_converges_at_ipopts_optimum_within_the_target(rows, case):
-    row = rows[case.name, case.N]
+def _case(name, N):
+    (case,) = [case for case in CASES if (case.name, case.N) == (name, N)]
+    return case
+
+
+@pytest.mark.parametrize("case", [pytest.param(case, id=f"{case.name}-{case.N}",
+                                               marks=[pytest.mark.slow] if case.name in SLOW else [])
+                                  for case in CASES])
+def test_converges_at_ipopts_optimum_within_the_target(row_of, case):
+    row = row_of(case)
     assert row["ipopt_success"], row["ipopt_status"]
     assert row["status"] == "CONVERGED" and row["success"]
     assert row["difference"] <= problem_set.SAME_OPTIMUM  # IPOPT's cost, or a lower local optimum
@@ -50,19 +74,20 @@ def test_converges_at_ipopts_optimum_within_the_target(rows, case):
         assert row["value"] == pytest.approx(case.yardstick, rel=1e-7, abs=1e-9)
 
 
-def test_the_median_is_within_twenty_iterations(rows):
-    assert statistics.median(row["iterations"] for row in rows.values()) <= 20
+@pytest.mark.slow
+def test_the_median_is_within_twenty_iterations(row_of):
+    assert statistics.median(row_of(case)["iterations"] for case in CASES) <= 20
 
 
-def test_limits_between_nodes_hold_where_asked_and_not_otherwise(rows):
+def test_limits_between_nodes_hold_where_asked_and_not_otherwise(row_of):
     # The car's current limit, 150 A: dense re-simulation within 1 mA of it with between_nodes ...
-    assert rows["car_between_nodes", 100]["between"] <= 1e-3
+    assert row_of(_case("car_between_nodes", 100))["between"] <= 1e-3
     # ... and IPOPT, bounded at its RK4 substeps only, over it by about 17 mA; without the option, by about 1 A.
-    assert rows["car_between_nodes", 100]["ipopt_between"] > 1e-2
-    assert rows["car", 100]["between"] > 0.5
+    assert row_of(_case("car_between_nodes", 100))["ipopt_between"] > 1e-2
+    assert row_of(_case("car", 100))["between"] > 0.5
 
 
-def test_the_table_and_its_files(rows, tmp_path, capsys):
+def test_the_table_and_its_files(tmp_path, capsys):
     status = problem_set.main(["--only", "feasibility", "min_time_double_integrator", "--out", str(tmp_path)])
     out = capsys.readouterr().out
     assert status == 0

@@ -31,6 +31,7 @@ def test_the_guesses_are_seeded_and_within_the_bounds():
     assert roughness["walk"] < 0.2 < 0.5 < roughness["uniform"]
 
 
+@pytest.mark.slow  # 100 solves at N = 100: 15 s per back-end
 @pytest.mark.parametrize("solver", ["clarabel", "osqp"])
 def test_at_least_48_of_50_random_guesses_reach_the_optimum(solver):
     reference, outcomes = random_guesses.study(100, 50, solver, rtol=1e-5)
@@ -55,10 +56,11 @@ def test_results_are_bit_identical_on_repeat(solver):
 
 
 def test_the_example_script_runs_and_reports(capsys):
-    assert random_guesses.main(["--nodes", "40", "--count", "4", "--required", "4"]) == 0
+    # Two guesses each (a uniform draw and a walk): the study of 50 is the slow test above.
+    assert random_guesses.main(["--nodes", "40", "--count", "2", "--required", "2"]) == 0
     out = capsys.readouterr().out
-    assert "clarabel: 4 of 4 guesses reached the optimum" in out
-    assert "osqp: 4 of 4 guesses reached the optimum" in out
+    assert "clarabel: 2 of 2 guesses reached the optimum" in out
+    assert "osqp: 2 of 2 guesses reached the optimum" in out
     assert out.count("histogram:") == 2
     # Demanding more than can be reached is a failure.
-    assert random_guesses.main(["--nodes", "40", "--count", "2", "--required", "3", "--solvers", "clarabel"]) == 1
+    assert random_guesses.main(["--nodes", "40", "--count", "1", "--required", "2", "--solvers", "clarabel"]) == 1

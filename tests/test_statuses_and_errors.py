@@ -27,7 +27,10 @@ def test_a_linear_problem_is_solved_exactly():
 @pytest.mark.parametrize("solver", ["piqp", "clarabel", "osqp"])
 @pytest.mark.parametrize("overrides", [dict(duration=3.0), dict(current_limit=1.0)])
 def test_out_of_reach_targets_are_reported_infeasible(overrides, solver):
-    result = seqcvx.solve(seqcvx.electric_car(100, **overrides), solver=solver, max_iterations=40)
+    # Out of reach on any grid: 100 m in 3 s is 33 m/s on average, nearly twice the top speed (17.8 m/s); at 1 A
+    # the motor's force at the wheel, K_m K_r / r = 8.2 N, is a ninth of the rolling friction M g K_f = 74 N.
+    # N = 30, not 100: OSQP, an ADMM method, takes 2-4 s on these programs at N = 30 and 5-30 s at N = 100.
+    result = seqcvx.solve(seqcvx.electric_car(30, **overrides), solver=solver, max_iterations=40)
     assert not result.success
     assert result.status is seqcvx.Status.INFEASIBLE
     # The residual virtual control is large (a scaled defect of order 0.2; a solution's is 1e-8) and the message says
@@ -87,8 +90,8 @@ def test_the_convex_solver_is_given_the_time_left(monkeypatch):
             limits.append(options["time_limit"])
             return self.inner.solve(program, **options)
 
-    from seqcvx.iteration import subproblem
     from seqcvx.backends import make_backend
+    from seqcvx.iteration import subproblem
 
     monkeypatch.setattr(subproblem, "make_backend", lambda name: Spy(make_backend(name), set()))
     assert seqcvx.solve(seqcvx.electric_car(50), time_limit=100.0).success
@@ -170,8 +173,8 @@ class _Crashing:
 
 
 def _crash_on(monkeypatch, calls):
-    from seqcvx.iteration import subproblem
     from seqcvx.backends import make_backend
+    from seqcvx.iteration import subproblem
 
     monkeypatch.setattr(_Crashing, "calls", 0)
     monkeypatch.setattr(subproblem, "make_backend", lambda name: _Crashing(make_backend(name), calls))
@@ -243,8 +246,8 @@ class _Refusing(_Crashing):
 
 @pytest.mark.parametrize("status", ["unbounded", "max_iterations", "numerical_error"])
 def test_a_subproblem_the_solver_cannot_solve_is_retried_with_a_tighter_trust_region(monkeypatch, status):
-    from seqcvx.iteration import subproblem
     from seqcvx.backends import BackendSolution, make_backend
+    from seqcvx.iteration import subproblem
 
     iteration = [1]
 

@@ -38,6 +38,7 @@ def test_car_sweeps_find_the_edge_and_draw_both_figures(tmp_path, capsys):
     assert "M = 450 kg: solved up to 100 m" in out
 
 
+@pytest.mark.slow  # a Dask cluster, local processes and two serial runs in fresh interpreters: 15 s on 2 cores
 def test_the_benchmark_prints_every_target(capsys):
     pytest.importorskip("distributed")
     script = _load("sweep_benchmark")
