@@ -2,9 +2,9 @@
 
 Each xdist worker runs its numerical libraries (OpenBLAS, OpenMP) on one thread: the workers are the parallelism,
 and two workers each running OpenBLAS on both cores of a 2-core machine oversubscribe it (the same files took
-1.3-1.6 times longer, as the sweeps' worker processes did: ``seqcvx.sweeps.executors.WORKER_THREADS``).  The tests
-that share an expensive fixture carry ``xdist_group`` marks, which ``--dist loadgroup`` (pyproject.toml) keeps on
-one worker.
+1.3-1.6 times longer, as the sweeps' worker processes did: ``seqcvx.sweeps.executors.WORKER_THREADS``).  Each test
+module runs whole on one worker (``--dist loadscope``, pyproject.toml), so that its module-scoped fixtures and
+cached solves are computed once.
 """
 
 from __future__ import annotations
@@ -32,11 +32,3 @@ def one_thread_per_xdist_worker():
 def serial_car():
     """The car over DURATIONS in this process, in runs of 3, with the results: the rows every executor must give."""
     return sweep(CAR, {"duration": DURATIONS}, executor="serial", run_length=3, keep_results=True)
-
-
-def pytest_collection_modifyitems(items):
-    """The tests that take ``serial_car`` share one xdist worker, which makes it once (tests/test_sweep_dask.py
-    joins their group: its cluster too is started once)."""
-    for item in items:
-        if "serial_car" in item.fixturenames:
-            item.add_marker(pytest.mark.xdist_group("sweeps"))

@@ -89,8 +89,8 @@ IPOPT_OPTIMA = {("car", 100): 22.891071565, ("car", 1000): 22.771850892,
 FACTORIES = {"car": seqcvx.electric_car, "van_der_pol": seqcvx.van_der_pol, "unicycle_keep_out": unicycle_keep_out}
 
 
-#: OSQP takes 45 s on Van der Pol at N = 1000 (13 iterations of ADMM programs with 6000 variables).
-SLOW = {("van_der_pol", 1000)}
+#: N = 1000: OSQP takes 45 s on Van der Pol (13 iterations of ADMM programs with 6000 variables), 3 s on the car.
+SLOW = {("van_der_pol", 1000), ("car", 1000)}
 
 
 @pytest.mark.parametrize(("kind", "N"), [pytest.param(kind, N, marks=[pytest.mark.slow] if (kind, N) in SLOW else [])

@@ -48,6 +48,7 @@ def _dense_current(result_u, final_time=10.0, parameters=()) -> float:
     return float(np.abs(dense.x[..., 0]).max())
 
 
+@pytest.mark.slow  # IPOPT's reference and three dense re-simulations: 3 s
 def test_the_car_keeps_its_current_limit_between_the_nodes_at_the_between_node_optimum():
     result = between_nodes()
     assert result.success, result.message
@@ -106,6 +107,7 @@ def _first_stop(problem: seqcvx.Problem, most: int = 30) -> seqcvx.Result:
     raise AssertionError(f"no stop within {most} iterations")
 
 
+@pytest.mark.slow  # solves cut off after 1, 2, ... iterations: 2.5 s
 def test_a_limit_still_broken_between_the_nodes_is_not_a_success_and_is_named():
     result = _first_stop(seqcvx.electric_car(N, between_nodes=True))
     assert result.status is seqcvx.Status.VIOLATED_BETWEEN_NODES and not result.success
@@ -122,6 +124,7 @@ def test_a_limit_still_broken_between_the_nodes_is_not_a_success_and_is_named():
     assert excess > 1e-6 * LIMIT  # beyond verify_tol (scaled by the 150 A scale of i)
 
 
+@pytest.mark.slow  # two unicycle solves and a dense re-simulation on 4 x 50 points per interval: 5 s
 def test_keep_out_zones_hold_between_the_nodes_too():
     """At the nodes only, the path cuts into a zone between the nodes; with between_nodes it does not."""
     nodes_only = seqcvx.solve(unicycle_keep_out(20))

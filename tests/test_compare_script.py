@@ -43,6 +43,7 @@ def _check_files(out: Path, problems: tuple[str, ...], convergence: bool = True)
     assert text.count("\n| ") >= 2  # header and at least one row
 
 
+@pytest.mark.slow  # two solves and their four figures: 4 s (test_missing_reference_is_skipped runs the script)
 def test_compare_clarabel_only(compare, tmp_path):
     """Without references (always available): one row per problem, all columns, figures."""
     code = compare.main(["--nodes", str(N), "--solvers", "clarabel", "--problems", "car", "van_der_pol",
@@ -63,6 +64,7 @@ def test_compare_clarabel_only(compare, tmp_path):
     _check_files(tmp_path, ("car", "van_der_pol"))
 
 
+@pytest.mark.slow  # two solves, two IPOPT references and their four figures: 4 s
 def test_compare_with_casadi(compare, tmp_path):
     """CasADi + IPOPT on the same discretisation reaches seqcvx's optimum to 1e-6 (relative)."""
     code = compare.main(["--nodes", str(N), "--solvers", "clarabel", "--problems", "car", "van_der_pol",

@@ -74,9 +74,16 @@ STATE = np.array([[120.0, 200.0, 30.0, 10.0]])
 CONTROL = np.array([[0.4]])
 
 
+def _one_interval_car(dt):
+    """The car on one interval of ``dt`` seconds with 40 RK4 steps (steps of 5 ms at most), not the default 800
+    for a whole horizon in one interval: the finite differences' 10 flows take 0.1 s instead of 2 s, and the
+    Magnus errors below are the same to 6 digits."""
+    return seqcvx.electric_car(1, duration=dt, substeps=40)
+
+
 @pytest.mark.parametrize("dt", [0.2, 0.1, 0.05])
 def test_variational_derivatives_are_the_flow_derivatives(dt):
-    problem = seqcvx.electric_car(1, duration=dt)
+    problem = _one_interval_car(dt)
     model = discretize(FlowModel(problem), np.vstack([STATE, STATE]), CONTROL, derivatives="variational")
     fd = _car_fd_jacobian(problem, STATE, CONTROL)
     exact = np.hstack([model.A[0], model.B[0]])
@@ -87,7 +94,7 @@ def test_magnus_derivatives_approach_the_flow_derivatives_at_second_order():
     errors = []
     dts = [0.2, 0.1, 0.05]
     for dt in dts:
-        problem = seqcvx.electric_car(1, duration=dt)
+        problem = _one_interval_car(dt)
         model = discretize(FlowModel(problem), np.vstack([STATE, STATE]), CONTROL, derivatives="magnus")
         fd = _car_fd_jacobian(problem, STATE, CONTROL)
         errors.append(np.max(np.abs(np.hstack([model.A[0], model.B[0]]) - fd)))

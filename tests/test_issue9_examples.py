@@ -50,6 +50,7 @@ def test_unicycle_example_goes_around_the_zones_at_ipopts_optimum(tmp_path, caps
     _figures(tmp_path, "unicycle_keep_out.png")
 
 
+@pytest.mark.slow  # the solve, its dense re-simulation and the figure: 4 s
 def test_unicycle_example_between_nodes_keeps_out_in_continuous_time(tmp_path, capsys):
     module = _example("unicycle_keep_out")
     assert module.main(["--nodes", "20", "--between-nodes", "--out", str(tmp_path)]) == 0
@@ -60,6 +61,7 @@ def test_unicycle_example_between_nodes_keeps_out_in_continuous_time(tmp_path, c
     assert "OK:" in out
 
 
+@pytest.mark.slow  # seqcvx and IPOPT at N = 50, and two figures: 6 s
 def test_rocket_example_lands_on_ipopts_fuel_with_a_bang_bang_thrust(tmp_path, capsys):
     assert _example("rocket_landing").main(["--nodes", "50", "--substeps", "4", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
@@ -76,6 +78,7 @@ def test_rocket_example_lands_on_ipopts_fuel_with_a_bang_bang_thrust(tmp_path, c
     _figures(tmp_path, "rocket_landing.png", "rocket_thrust.png")
 
 
+@pytest.mark.slow  # the free ratio, IPOPT's, and 3 fixed ratios: 5 s
 def test_gear_ratio_example_finds_ipopts_ratio_and_the_saving(tmp_path, capsys):
     assert _example("gear_ratio").main(["--nodes", "30", "--sweep", "3", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
@@ -91,6 +94,7 @@ def test_gear_ratio_example_finds_ipopts_ratio_and_the_saving(tmp_path, capsys):
     _figures(tmp_path, "gear_ratio.png")
 
 
+@pytest.mark.slow  # the solve between the nodes, its checks and the figure: 4 s
 def test_electric_car_example_between_nodes(tmp_path, capsys):
     assert _example("electric_car").main(["--nodes", "30", "--between-nodes", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out

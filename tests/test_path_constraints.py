@@ -50,6 +50,7 @@ def test_the_unicycle_keeps_out_of_both_zones_at_a_kkt_point_ipopt_confirms():
     assert result.cost == pytest.approx(references.casadi_ipopt("unicycle", 30).cost, rel=1e-6)
 
 
+@pytest.mark.slow  # seqcvx's 27 iterations and IPOPT's 93 at N = 50: 9 s
 def test_the_rocket_lands_at_ipopts_optimum_with_the_lower_thrust_bound_active():
     problem = rocket_landing(50)
     result = seqcvx.solve(problem)
@@ -125,6 +126,7 @@ def test_path_jacobians_of_the_wrong_shape_are_named():
                        path_jacobians=lambda x, u: (np.zeros((len(x), 2, 1)), np.zeros((len(x), 1, 1))))
 
 
+@pytest.mark.slow  # two unicycle solves: 3 s
 def test_given_path_jacobians_give_the_same_optimum_as_complex_step():
     zones = KEEP_OUT_ZONES
 

@@ -317,6 +317,7 @@ def test_example_main(tmp_path, capsys):
     assert out.rstrip().splitlines()[-1].startswith("OK: optimum confirmed by a fresh re-simulation")
 
 
+@pytest.mark.slow  # the example's solve and three figures again: 3 s
 def test_example_fails_when_the_fresh_re_simulation_disagrees(tmp_path, capsys, monkeypatch):
     """Exit 1 when a fresh re-simulation does not confirm the energy, even after a successful solve."""
     module = _example()

@@ -3,9 +3,8 @@
 iteration targets (40 per problem, median 20), the constraints met at the nodes and, with ``between_nodes``, between
 them.  The car at N = 2000 and 5000 is left to the script (``python examples/problem_set.py --only car``).
 
-Each case's row is computed once, when a test first needs it; the module's tests run on one xdist worker
-(``xdist_group``), so under ``-n`` the rows are not computed twice.  The cases whose row takes 10 s or more are
-marked slow, and so is the median, which needs every row."""
+Each case's row is computed once, when a test first needs it (under ``-n`` the module runs on one worker).  The
+cases whose row takes 2 s or more are marked slow, and so is the median, which needs every row."""
 
 from __future__ import annotations
 
@@ -30,11 +29,12 @@ MISSED = {"goddard_rocket": 90, "pendulum 10 s, 2 Nm": 65}
 #: The cases run here: all but the largest cars.
 CASES = [case for case in problem_set.CASES if case.N <= 1000 and case.name != "car_between_nodes"
          or case.name == "car_between_nodes" and case.N == 100]
-#: The cases whose row takes 10 s or more on one core: IPOPT's 1130 iterations on the 8 s pendulum (19 s), the
-#: rocket landing (10 s; tests/test_path_constraints.py solves it too, with and against IPOPT, in the quick tests).
-SLOW = {"pendulum 8 s, 3 Nm", "rocket_landing"}
-
-pytestmark = pytest.mark.xdist_group("problem_set")
+#: The cases whose row takes 2 s or more on one core: IPOPT's 1130 iterations on the 8 s pendulum (19 s), the
+#: rocket landing (10 s), the robot arm, the Goddard rocket (80 iterations) and the 10 s pendulum (54) (5-6 s each),
+#: the car at N = 1000 and the car with a free gear ratio (2-2.5 s); not the car with its current bounded between the
+#: nodes (2.5 s), whose row the test of the limits between nodes needs.
+SLOW = {("pendulum 8 s, 3 Nm", 100), ("rocket_landing", 50), ("robot_arm", 100), ("goddard_rocket", 100),
+        ("pendulum 10 s, 2 Nm", 100), ("car", 1000), ("car_gear_ratio", 100)}
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +56,7 @@ def _case(name, N):
 
 
 @pytest.mark.parametrize("case", [pytest.param(case, id=f"{case.name}-{case.N}",
-                                               marks=[pytest.mark.slow] if case.name in SLOW else [])
+                                               marks=[pytest.mark.slow] if (case.name, case.N) in SLOW else [])
                                   for case in CASES])
 def test_converges_at_ipopts_optimum_within_the_target(row_of, case):
     row = row_of(case)

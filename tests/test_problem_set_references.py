@@ -158,6 +158,7 @@ def test_unicycle_reference_approaches_the_elastica_as_one_over_n_squared():
     assert np.abs(answer.x[:, 1]).max() == pytest.approx(2.95, abs=0.01)
 
 
+@pytest.mark.slow  # IPOPT at N = 50, 100 and 200: 2-2.5 s a variant
 @pytest.mark.parametrize("variant", PENDULUMS)
 def test_pendulum_reference_converges_at_second_order(variant):
     kw = PENDULUMS[variant]

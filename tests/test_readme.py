@@ -60,6 +60,9 @@ def _code(cell: str) -> str:
 
 PYTHON_BLOCKS = _blocks("python")
 SECTIONS = _sections()
+#: What the README's blocks of 4 s or more call: 29 car solves on local processes; a free final time around a disc
+#: kept between the nodes, then the car with a free gear ratio.  Those blocks are slow tests.
+SLOW_BLOCKS = ("seqcvx.sweep(", "gear_ratio_bounds=")
 
 
 def test_readme_has_its_sections_in_order():
@@ -90,7 +93,9 @@ def test_the_test_commands_are_the_ci_script():
     assert slow in SECTIONS["Tests and comparison scripts"]
 
 
-@pytest.mark.parametrize("index", range(len(PYTHON_BLOCKS)))
+@pytest.mark.parametrize("index", [
+    pytest.param(index, marks=[pytest.mark.slow] if any(call in block for call in SLOW_BLOCKS) else [])
+    for index, block in enumerate(PYTHON_BLOCKS)])
 def test_python_block_prints_what_its_comments_say(index, tmp_path, monkeypatch):
     """Run a ```python block (headless, in an empty directory); every print line's comment is its output."""
     block = PYTHON_BLOCKS[index]

@@ -87,6 +87,7 @@ def test_brachistochrone_approaches_the_cycloid_from_above():
     assert (coarse.final_time - cycloid) / (fine.final_time - cycloid) == pytest.approx(4.0, rel=0.02)
 
 
+@pytest.mark.slow  # four IPOPT solves: 4 s
 def test_gear_ratio_optimum_is_the_best_fixed_ratio():
     """The free-K_r optimum equals the car solved with K_r fixed there, beats K_r +- 0.5 and K_r = 10."""
     N = 50
@@ -117,6 +118,7 @@ def test_unicycle_goes_around_the_zones():
     assert free.violations["max zone 1"] > -1e-6 and free.violations["max zone 2"] > -1e-6
 
 
+@pytest.mark.slow  # IPOPT on the rocket (shared with its dense re-simulation below): 3 s
 def test_rocket_landing_uses_both_thrust_bounds():
     """P2: lands, the nonconvex lower thrust bound and the upper bound both active, glide slope and dry mass kept."""
     result = solved("rocket_landing", 20)
@@ -131,7 +133,8 @@ def test_rocket_landing_uses_both_thrust_bounds():
     np.testing.assert_allclose(dense("rocket_landing", result).x_nodes[-1, :6], 0.0, atol=1e-3)
 
 
-@pytest.mark.parametrize("kind, N", [("car", 20), ("van_der_pol", 20), ("unicycle", 50), ("rocket_landing", 20),
+@pytest.mark.parametrize("kind, N", [("car", 20), ("van_der_pol", 20), ("unicycle", 50),
+                                     pytest.param("rocket_landing", 20, marks=pytest.mark.slow),  # 3 s, as above
                                      ("min_time_double_integrator", 20), ("car_gear_ratio", 50),
                                      ("car_between_nodes", 100), ("brachistochrone", 40)])
 def test_dense_resimulation_meets_the_nodes(kind, N):

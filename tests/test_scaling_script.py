@@ -4,9 +4,12 @@ import csv
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 SCRIPT = Path(__file__).resolve().parents[1] / "examples" / "scaling.py"
 
 
+@pytest.mark.slow  # a fresh interpreter per N, for its peak memory: 5 s
 def test_scaling_script_writes_one_row_per_N(tmp_path):
     spec = importlib.util.spec_from_file_location("example_scaling", SCRIPT)
     module = importlib.util.module_from_spec(spec)

@@ -24,7 +24,7 @@ def test_a_linear_problem_is_solved_exactly():
     assert result.simulation.x[-1, 0] == pytest.approx(1.0, abs=1e-9)
 
 
-@pytest.mark.parametrize("solver", ["piqp", "clarabel", "osqp"])
+@pytest.mark.parametrize("solver", ["piqp", "clarabel", pytest.param("osqp", marks=pytest.mark.slow)])  # OSQP: 2.5 s
 @pytest.mark.parametrize("overrides", [dict(duration=3.0), dict(current_limit=1.0)])
 def test_out_of_reach_targets_are_reported_infeasible(overrides, solver):
     # Out of reach on any grid: 100 m in 3 s is 33 m/s on average, nearly twice the top speed (17.8 m/s); at 1 A

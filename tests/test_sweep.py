@@ -61,6 +61,7 @@ def test_warm_starts_chain_along_each_run_and_save_iterations(serial_car):
     assert serial_car.total_iterations < cold.total_iterations
 
 
+@pytest.mark.slow  # 8 serial solves, and 4 more on local processes: 7 s
 def test_a_free_final_time_is_warm_started_too():
     """Least time rest to rest over d with |u| <= 1: T = 2 sqrt(d) exactly on an even ZOH grid.  Each warm
     start passes the neighbour's final time with its controls: 4 or 5 iterations instead of 10 or 11."""
@@ -118,6 +119,7 @@ def test_local_processes_give_the_serial_rows_bit_for_bit(serial_car):
         assert mine_result.problem.horizon == mine.point["duration"] and mine_result.problem.N == N
 
 
+@pytest.mark.slow  # a forkserver that imports seqcvx, then the 7 points: 5 s
 def test_local_processes_started_from_a_threaded_process_give_the_same_rows(serial_car):
     """With another thread running, forking is unsafe: the workers start from a forkserver instead."""
     stop = threading.Event()
@@ -136,6 +138,7 @@ def test_the_timing_columns_are_the_only_ones_left_out_of_the_outcomes(serial_ca
     assert serial_car.columns == ("index", "duration", *OUTCOME_COLUMNS)
 
 
+@pytest.mark.slow  # the points on local processes, then serially: 4 s
 def test_a_point_that_raises_is_a_row_with_the_error():
     build = functools.partial(sweep_builds.car_or_raise, N=N, raise_at=9.0)
     durations = [8.0, 9.0, 10.0, 99.0, 11.0]
@@ -152,6 +155,7 @@ def test_a_point_that_raises_is_a_row_with_the_error():
     assert serial.outcomes() == table.outcomes()
 
 
+@pytest.mark.slow  # a worker killed and started again: 2.5 s
 def test_a_worker_killed_once_has_its_points_rerun(tmp_path, serial_car):
     marker = tmp_path / "killed"
     build = functools.partial(sweep_builds.car_killing_its_worker, N=N, kill_at=10.0, marker=str(marker))

@@ -16,8 +16,8 @@ import dask  # noqa: E402
 import sweep_builds  # noqa: E402
 from sweep_builds import CAR, DURATIONS, N  # noqa: E402
 
-#: On one xdist worker, with the other tests that take serial_car (conftest.py): the cluster is started once.
-pytestmark = pytest.mark.xdist_group("sweeps")
+#: A cluster of worker processes, and sweeps that kill them: 17 s in all.
+pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")

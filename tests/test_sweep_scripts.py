@@ -12,6 +12,10 @@ import pytest
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
+#: The car sweeps solve 20 points, 7 of them infeasible (20 s on 2 cores); the benchmark starts a Dask cluster, local
+#: processes and two serial runs in fresh interpreters (15 s).
+pytestmark = pytest.mark.slow
+
 
 def _load(name: str):
     if str(EXAMPLES) not in sys.path:
@@ -38,7 +42,6 @@ def test_car_sweeps_find_the_edge_and_draw_both_figures(tmp_path, capsys):
     assert "M = 450 kg: solved up to 100 m" in out
 
 
-@pytest.mark.slow  # a Dask cluster, local processes and two serial runs in fresh interpreters: 15 s on 2 cores
 def test_the_benchmark_prints_every_target(capsys):
     pytest.importorskip("distributed")
     script = _load("sweep_benchmark")

@@ -34,6 +34,7 @@ def test_the_table_names_real_statuses_and_options():
         Path(outcome.__file__).read_text(encoding="utf-8")
 
 
+@pytest.mark.slow  # 100 iterations held back: 3 s
 def test_a_weight_below_the_multipliers_holds_the_iteration_back_and_raising_it_converges():
     held = seqcvx.solve(seqcvx.electric_car(50), virtual_weight=10.0)
     assert held.status is seqcvx.Status.MAX_ITERATIONS
@@ -46,7 +47,8 @@ def test_a_weight_below_the_multipliers_holds_the_iteration_back_and_raising_it_
     assert raised.cost == pytest.approx(23.1171166, rel=1e-6)
 
 
-@pytest.mark.parametrize("options", [dict(), dict(virtual_weight=3000.0), dict(solver="osqp")])
+@pytest.mark.parametrize("options", [dict(), dict(virtual_weight=3000.0),
+                                     pytest.param(dict(solver="osqp"), marks=pytest.mark.slow)])  # OSQP: 2.5 s
 def test_an_infeasible_car_stays_infeasible_under_other_options(options):
     result = seqcvx.solve(seqcvx.electric_car(50, duration=3.0), max_iterations=40, **options)
     assert result.status is seqcvx.Status.INFEASIBLE
@@ -89,8 +91,8 @@ def test_contradictory_constraints_are_named_whichever_the_solver(solver):
 def test_a_failing_solver_is_replaced_by_the_other(monkeypatch):
     """Clarabel made to report a numerical error on every subproblem: SUBPROBLEM_FAILED naming it;
     OSQP then solves the same car to the optimum."""
-    from seqcvx.iteration import subproblem
     from seqcvx.backends import BackendSolution, make_backend
+    from seqcvx.iteration import subproblem
 
     class Failing:
         name = "clarabel"
