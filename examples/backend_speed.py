@@ -40,8 +40,8 @@ from pathlib import Path
 import numpy as np
 
 import seqcvx
-from seqcvx.iteration import subproblem
 from seqcvx.backends import BackendSolution, ConicProgram, make_backend
+from seqcvx.iteration import subproblem
 
 #: The native back-ends compared, PIQP first (the ratios are to it).
 SOLVERS = ("piqp", "clarabel", "osqp")

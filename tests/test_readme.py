@@ -169,12 +169,14 @@ def _subparser(parser, name: str):
 
 
 def test_command_line_section_names_every_option_and_only_real_ones():
+    """Every option of ``seqcvx`` and of its commands but ``sweep`` (whose options the Sweeps section gives)."""
     parser = build_parser()
-    car = _subparser(parser, "car")
-    accepted = {s for action in [*parser._actions, *car._actions] for s in action.option_strings}
+    commands = [_subparser(parser, name) for name in ("car", "solve", "list", "show")]
+    accepted = {s for action in [*parser._actions, *(a for c in commands for a in c._actions)]
+                for s in action.option_strings}
     section = SECTIONS["Command line"]
     mentioned = set(re.findall(r"(?<![\w-])(--[A-Za-z][\w-]*)", section))
-    assert mentioned <= accepted, f"not options of seqcvx or seqcvx car: {sorted(mentioned - accepted)}"
+    assert mentioned <= accepted, f"not options of seqcvx car, solve, list or show: {sorted(mentioned - accepted)}"
     long_options = {s for s in accepted if s.startswith("--")}
     assert long_options <= mentioned, f"undocumented: {sorted(long_options - mentioned)}"
     short_options = {s for s in accepted if re.fullmatch(r"-\w", s)} - {"-h"}
