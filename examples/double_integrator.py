@@ -94,7 +94,6 @@ def main(argv: list[str] | None = None) -> int:
     control_axes.plot(t, double_integrator_control(t, d, T), color="k", linewidth=0.8,
                       label="a [m/s^2], continuous")
     control_axes.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", borderaxespad=0.0)
-    fig.tight_layout()
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "double_integrator.png"
     fig.savefig(path, dpi=120)
