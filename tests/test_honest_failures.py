@@ -310,8 +310,31 @@ def test_check_derivatives_prints_only_when_asked(capsys):
 
 
 @_WRONG_JACOBIANS_OVERFLOW
-def test_a_false_infeasible_from_wrong_jacobians_says_so():
+def test_wrong_jacobians_stop_the_solve_before_it_iterates_naming_the_entry_and_both_values(monkeypatch):
+    """Issue 18, item 6: no iterations on derivatives known to be wrong; the message names the entry, both values,
+    the point and the option that solves with them anyway."""
+    calls = []
+    original = seqcvx.iteration.subproblem.Subproblem.solve
+    monkeypatch.setattr(seqcvx.iteration.subproblem.Subproblem, "solve",
+                        lambda self, *a, **k: calls.append(1) or original(self, *a, **k))
     result = seqcvx.solve(_car_with(_sign_error))
+    assert result.status is Status.WRONG_JACOBIANS and not result.success
+    assert result.iterations == 0 and result.history == [] and calls == []
+    c = CarParameters()
+    expected = c.K_r**2 / (c.M * c.r**2) * c.K_m  # d(omega')/di, 0.991736 1/(A s^2)
+    assert result.message.startswith(f"{Status.WRONG_JACOBIANS.message}: 'jacobians' disagrees with complex step: "
+                                     f"A[1, 0] = d f[1] ('omega') / d x[0] ('i') is {-expected:.6g} by 'jacobians' "
+                                     f"but {expected:.6g} by complex step at node 0 of the guess (t = 0 s)")
+    assert "check_jacobians=False" in result.message
+    assert np.array_equal(result.x[0], seqcvx.electric_car(50).x0)  # the guess (re-simulated, as every result)
+    assert result.simulation.x.shape == (51, 4)
+    with pytest.raises(seqcvx.ProblemDefinitionError, match="'check_jacobians' must be True or False, got 1"):
+        seqcvx.solve(_car_with(_sign_error), check_jacobians=1)
+
+
+@_WRONG_JACOBIANS_OVERFLOW
+def test_a_false_infeasible_from_wrong_jacobians_says_so():
+    result = seqcvx.solve(_car_with(_sign_error), check_jacobians=False)
     assert result.status is Status.INFEASIBLE
     assert "the derivatives seqcvx uses are wrong, which alone can cause this: 'jacobians' disagrees with complex " \
            "step: A[1, 0]" in result.message
@@ -332,7 +355,8 @@ def test_a_convergence_with_wrong_jacobians_is_flagged_as_possibly_not_optimal()
 
     wrong = seqcvx.Problem(vdp.dynamics, vdp.x0, n_u=1, horizon=4.0, N=50, objective=vdp.objective,
                            constraints=vdp.constraints, u_bounds=vdp.u_bounds, jacobians=off_by_a_little)
-    result = seqcvx.solve(wrong)
+    assert seqcvx.solve(wrong).status is Status.WRONG_JACOBIANS
+    result = seqcvx.solve(wrong, check_jacobians=False)
     optimum = seqcvx.solve(vdp)
     assert result.status is Status.CONVERGED  # a feasible point, verified by the re-simulation ...
     assert result.cost > optimum.cost * (1 + 1e-3)  # ... but not the optimum

@@ -35,7 +35,7 @@ from ..transcription.flow_model import FlowModel
 from ..transcription.simulate import check_problem
 from .guess import initial_reference
 
-__all__ = ["check_derivatives", "DerivativeReport", "DerivativeMismatch", "check_at_points"]
+__all__ = ["wrong_jacobians", "check_derivatives", "DerivativeReport", "DerivativeMismatch", "check_at_points"]
 
 #: An entry counts against the largest of its output row times this (scaled units).
 ROW_FLOOR = 1e-3
@@ -209,6 +209,23 @@ def check_derivatives(problem: Problem, *, initial_guess: Any = None, random_poi
     if verbose:
         print(report)
     return report
+
+
+def wrong_jacobians(report: DerivativeReport) -> bool:
+    """Whether ``report`` found the Jacobians the user gave (``jacobians``, ``path_jacobians``) wrong: a
+    comparison of theirs with complex step or central differences that disagrees.
+
+    Parameters
+    ----------
+    report : DerivativeReport
+        A check of the problem's derivatives.
+
+    Returns
+    -------
+    bool
+        False for agreement, and for a finding about complex step alone (no Jacobians given).
+    """
+    return any(m.comparison.split(" vs ")[0] in ("jacobians", "path_jacobians") for m in report.mismatches)
 
 
 def check_at_points(problem: Problem, x: np.ndarray, w: np.ndarray, t: np.ndarray, *, random_points: int,

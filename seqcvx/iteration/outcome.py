@@ -99,6 +99,8 @@ def conclusion(status: Status, reference: Reference, simulation: Simulation, *, 
                    f"programs ({failed})")
     elif status is Status.INFEASIBLE_CONSTRAINTS:
         message = f"{status.message}: {contradiction}"
+    elif status is Status.WRONG_JACOBIANS:
+        return status, f"{status.message}: {derivatives.message}"
     t = model.node_times(reference.w)
     u = model.split(reference.w)[0]
     if status not in (Status.CONVERGED, Status.SIMULATION_MISMATCH, Status.VIOLATED_BETWEEN_NODES,

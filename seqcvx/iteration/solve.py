@@ -22,7 +22,7 @@ from ..transcription.path import ConstraintPoints, constraint_names, linearise_c
 from ..transcription.simulate import Simulation, check_problem, simulate
 from .convex_feasibility import contradiction
 from .curvature import Curvature, block_gradients, lagrangian_curvature
-from .derivative_check import check_at_points
+from .derivative_check import check_at_points, wrong_jacobians
 from .guess import initial_reference
 from .outcome import conclusion
 from .penalty import Penalty
@@ -77,6 +77,9 @@ class Settings:
         Wall-clock limit of the solve [s] (``inf`` for none; see :func:`solve`).
     second_order : bool
         Whether the subproblem carries the convexified curvature of the Lagrangian.
+    check_jacobians : bool
+        Whether Jacobians given that disagree with independent derivatives at the guess stop the solve
+        before it iterates (:attr:`~seqcvx.Status.WRONG_JACOBIANS`).
     """
 
     max_iterations: int
@@ -90,6 +93,7 @@ class Settings:
     derivatives: Derivatives
     time_limit: float
     second_order: bool = True
+    check_jacobians: bool = True
 
     def __post_init__(self) -> None:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
@@ -113,6 +117,8 @@ class Settings:
         if self.derivatives not in DERIVATIVES:
             raise ProblemDefinitionError(
                 f"'derivatives' must be one of {DERIVATIVES}, got {self.derivatives!r}.")
+        if not isinstance(self.check_jacobians, bool):
+            raise ProblemDefinitionError(f"'check_jacobians' must be True or False, got {self.check_jacobians!r}.")
 
 
 @contextlib.contextmanager
@@ -141,6 +147,7 @@ def solve(
     derivatives: Derivatives = "variational",
     time_limit: float | None = None,
     second_order: bool = True,
+    check_jacobians: bool = True,
     callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None = None,
     verbose: bool = False,
 ) -> Result:
@@ -225,6 +232,13 @@ def solve(
         the reduced Hessians are positive definite, negative curvature mirrored elsewhere (less
         after steps accepted at the trust weight's lower bound): a sequential-quadratic-programming
         step with a superlinear tail.  False: the first-order model (linearisation and proximal term).
+    check_jacobians : bool
+        The ``jacobians`` and ``path_jacobians`` the problem gives are compared with complex step (or
+        central differences where complex step is not safe) at the guess's nodes and three random points
+        within the bounds before the solve iterates (:func:`~seqcvx.check_derivatives`).  True (the
+        default): a disagreement ends the solve at once with :attr:`Status.WRONG_JACOBIANS`, its message
+        naming the entry, both values and the point; False: the solve iterates with them, and the message
+        still reports the disagreement.  Without Jacobians given there is nothing to stop on.
     callback : callable or None
         Called after every iteration as ``callback(iterate, x, u)`` with the
         :class:`Iterate` record and the reference after the step (shapes
@@ -264,7 +278,7 @@ def solve(
                             virtual_weight=virtual_weight, trust_weight=trust_weight,
                             trust_bounds=tuple(trust_bounds), derivatives=derivatives,
                             time_limit=math.inf if time_limit is None else time_limit,
-                            second_order=bool(second_order))
+                            second_order=bool(second_order), check_jacobians=check_jacobians)
         if callback is not None and not callable(callback):
             raise ProblemDefinitionError(f"'callback' must be callable as callback(iterate, x, u), got {callback!r}.")
         if problem.between_nodes and settings.derivatives != "variational":
@@ -313,6 +327,8 @@ class _Solve:
                                    scale=self.subproblem.user.magnitude())
             # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
             reference = self.reference(x, w, cost, feasible=violation <= 1e-9 * (1.0 + abs(cost)), linear=linear)
+        if self.settings.check_jacobians and wrong_jacobians(self._derivatives):
+            return self.finish(reference, Status.WRONG_JACOBIANS)  # no iteration on derivatives known to be wrong
         if self.budget.finite:
             with self.budget.provide_for_end():  # the end's re-simulation, done once on the guess (and kept)
                 self.dense_simulation(reference)

@@ -50,6 +50,10 @@ class Status(enum.Enum):
     SUBPROBLEM_FAILED = "the convex solver kept failing on the subproblem, even with a tighter trust region"
     TIME_LIMIT = "wall-clock time limit reached before convergence"
     STOPPED_BY_CALLBACK = "stopped by the callback (it raised StopIteration)"
+    WRONG_JACOBIANS = (
+        "the Jacobians given disagree with independent derivatives at the guess: nothing was solved; correct them, "
+        "leave them out (complex step is used), or pass check_jacobians=False to solve with them"
+    )
     VIOLATED_BETWEEN_NODES = (
         "the iteration converged and the re-simulation agrees with the nodes, but it violates a constraint "
         "between the nodes beyond 'verify_tol'"
