@@ -98,6 +98,7 @@ def _goal_in_a_zone(N: int) -> seqcvx.Problem:
                           path_constraints=model.path_constraints, path_names=model.path_names, between_nodes=True)
 
 
+@pytest.mark.slow  # a unicycle solve to INFEASIBLE between the nodes: 2.5 s
 def test_an_infeasible_obstacle_problem_ends_infeasible_not_in_a_failed_subproblem():
     """Before the adaptive penalty this ended SUBPROBLEM_FAILED after 100 iterations of 'optimal_inaccurate'
     subproblems with multipliers of 4e7; now the stalled buffers end it INFEASIBLE within a few iterations, the
@@ -332,6 +333,7 @@ def test_wrong_jacobians_stop_the_solve_before_it_iterates_naming_the_entry_and_
         seqcvx.solve(_car_with(_sign_error), check_jacobians=1)
 
 
+@pytest.mark.slow  # the car iterated with wrong Jacobians, then the right ones: 3 s (the fail-fast test above is quick)
 @_WRONG_JACOBIANS_OVERFLOW
 def test_a_false_infeasible_from_wrong_jacobians_says_so():
     result = seqcvx.solve(_car_with(_sign_error), check_jacobians=False)

@@ -24,6 +24,7 @@ references = importlib.import_module("references")
 BOUNDS = (5.0, 20.0)
 
 
+@pytest.mark.slow  # IPOPT's free gear ratio and three seqcvx solves: 2.3 s
 def test_the_free_gear_ratio_is_ipopts_and_saves_a_fifth_of_the_energy():
     N = 100
     problem = seqcvx.electric_car(N, gear_ratio_bounds=BOUNDS)

@@ -173,6 +173,7 @@ def test_pendulum_reference_converges_at_second_order(variant):
     assert (costs[0] - costs[1]) / (costs[1] - costs[2]) == pytest.approx(4.0, abs=0.3)
 
 
+@pytest.mark.slow  # IPOPT on the pendulum twice: 2 s
 def test_pendulum_reference_is_the_same_with_ipopts_default_barrier():
     """IPOPT's default (monotone) barrier takes another path to the same optimum (79 iterations against 48)."""
     kw = PENDULUMS["10 s, 2 N m"]

@@ -55,6 +55,7 @@ def test_results_are_bit_identical_on_repeat(solver):
     assert [h.merit for h in first.history] == [h.merit for h in second.history]
 
 
+@pytest.mark.slow  # the script on two guesses with two back-ends: 3 s
 def test_the_example_script_runs_and_reports(capsys):
     # Two guesses each (a uniform draw and a walk): the study of 50 is the slow test above.
     assert random_guesses.main(["--nodes", "40", "--count", "2", "--required", "2"]) == 0
