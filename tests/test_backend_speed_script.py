@@ -10,6 +10,7 @@ import pytest
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
+@pytest.mark.slow  # a benchmark script on every back-end: 1.9 s
 def test_backend_speed_script_writes_one_agreeing_row_per_back_end(tmp_path, capsys):
     if str(EXAMPLES) not in sys.path:
         sys.path.insert(0, str(EXAMPLES))

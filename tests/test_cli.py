@@ -91,6 +91,7 @@ def test_json_holds_the_result_and_the_log_has_one_line_per_iteration(capsys, tm
     assert "status: CONVERGED" not in out  # the log's closing block gives way to the summary
 
 
+@pytest.mark.slow  # a car solve and two figures drawn: 2.5 s (test_cli_solve draws --plot quickly)
 def test_plots_are_png_files(capsys, tmp_path):
     solution, convergence = tmp_path / "car.png", tmp_path / "convergence.png"
     assert main(["car", "--nodes", "20", "--quiet", "--plot", str(solution),
@@ -179,10 +180,23 @@ def test_python_m_seqcvx_help():
     assert run.stdout.startswith("usage: seqcvx") and "car" in run.stdout
 
 
-def test_the_installed_console_script_solves_the_car(reference):
+def _installed_script() -> str:
     script = shutil.which("seqcvx", path=str(Path(sys.executable).parent))
     assert script is not None, "run `pip install -e .` to install the seqcvx console script"
-    run = subprocess.run([script, "car", "--nodes", str(N), "--quiet"], capture_output=True, text=True, timeout=120)
+    return script
+
+
+def test_the_installed_console_script_lists_the_problems():
+    """The entry point in pyproject.toml resolves (quick: ``list`` imports no cvxpy)."""
+    run = subprocess.run([_installed_script(), "list"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.splitlines()[0].split()[0] == "electric_car"
+
+
+@pytest.mark.slow  # a fresh interpreter importing cvxpy and solving the car: 2.2 s (the test above is quick)
+def test_the_installed_console_script_solves_the_car(reference):
+    run = subprocess.run([_installed_script(), "car", "--nodes", str(N), "--quiet"], capture_output=True, text=True,
+                         timeout=120)
     assert run.returncode == 0, run.stderr
     assert _energy(run.stdout) == pytest.approx(reference.cost, rel=1e-9)
 
