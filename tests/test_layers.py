@@ -25,8 +25,7 @@ def _rank(module: str) -> int:
 
 def _imports(path: Path) -> list[tuple[int, str]]:
     """The ``seqcvx`` modules ``path`` imports, relative to the package (``"problem.problem"``), with their lines."""
-    parts = list(path.relative_to(PACKAGE).with_suffix("").parts)
-    package = parts[:-1] if parts[-1] != "__init__" else parts[:-1]
+    package = list(path.relative_to(PACKAGE).parts[:-1])  # the folder, for a module and an ``__init__`` alike
     found = []
     for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
         if isinstance(node, ast.ImportFrom):
