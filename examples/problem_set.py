@@ -42,7 +42,7 @@ import statistics
 import sys
 import time
 from collections.abc import Callable, Collection
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -180,13 +180,14 @@ def _spec(case: Case) -> shooting_nlp.ShootingProblem:
     return references.reference_problem(case.kind, case.N, **case.options)
 
 
-def _reference(case: Case) -> tuple[references.ReferenceResult, shooting_nlp.ShootingProblem]:
-    """CasADi + IPOPT's answer to ``case`` (its ``simulation`` seqcvx's re-simulation of it) and the NLP it solved;
-    its ``wall_time`` includes building that NLP."""
-    if case.published is None:
+def _reference(case: Case, substeps: int) -> tuple[references.ReferenceResult, shooting_nlp.ShootingProblem]:
+    """CasADi + IPOPT's answer to ``case`` with ``substeps`` RK4 steps per interval, seqcvx's in the end (its
+    ``simulation`` seqcvx's re-simulation of it) and the NLP it solved; its ``wall_time`` includes building that
+    NLP."""
+    if case.published is None and substeps == _problem(case).substeps:
         return references.casadi_ipopt(case.kind, case.N, **case.options), _spec(case)
     start = time.perf_counter()
-    spec = _spec(case)
+    spec = replace(_spec(case), substeps=substeps)
     solution = shooting_nlp.solve_shooting(spec)
     wall = time.perf_counter() - start
     problem = _problem(case)
@@ -200,7 +201,7 @@ def _reference(case: Case) -> tuple[references.ReferenceResult, shooting_nlp.Sho
         final_time=solution.final_time, parameters=solution.parameters), spec
 
 
-def run(case: Case, repeat: int, solver: str) -> dict[str, Any]:
+def run(case: Case, repeat: int, solver: str, auto_scale: bool = False) -> dict[str, Any]:
     """Solve one case with seqcvx and with CasADi + IPOPT, ``repeat`` times each, interleaved.
 
     Parameters
@@ -210,6 +211,8 @@ def run(case: Case, repeat: int, solver: str) -> dict[str, Any]:
         Calls of each; the wall times are their medians.
     solver : str
         seqcvx's convex back-end.
+    auto_scale : bool
+        seqcvx's ``auto_scale`` option.
 
     Returns
     -------
@@ -223,9 +226,10 @@ def run(case: Case, repeat: int, solver: str) -> dict[str, Any]:
     seqcvx_walls, ipopt_walls = [], []
     for _ in range(repeat):
         start = time.perf_counter()
-        result = seqcvx.solve(_problem(case), solver=solver)
+        result = seqcvx.solve(_problem(case), solver=solver, auto_scale=auto_scale)
         seqcvx_walls.append(time.perf_counter() - start)
-        reference, spec = _reference(case)
+        # (IPOPT on seqcvx's final transcription: a solve that raised the substeps is compared on its own flow.)
+        reference, spec = _reference(case, result.problem.substeps)
         ipopt_walls.append(reference.wall_time)
     difference = (result.cost - reference.cost) / max(1.0, abs(reference.cost))
     wall, ipopt_wall = statistics.median(seqcvx_walls), statistics.median(ipopt_walls)
@@ -314,6 +318,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="skip the cases with more than N intervals (default: none skipped)")
     parser.add_argument("--repeat", type=int, default=1, help="calls of each solver per case (default: 1)")
     parser.add_argument("--solver", default="auto", help="seqcvx's convex back-end (default: auto, as seqcvx.solve)")
+    parser.add_argument("--auto-scale", action="store_true",
+                        help="solve with seqcvx's auto_scale=True (scales from the guess and the iterate)")
     parser.add_argument("--out", type=Path, default=Path("out/problem_set"), help="output directory")
     args = parser.parse_args(argv)
     if args.repeat < 1:
@@ -323,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("no problem of the chosen parts is named by --only")
     rows = []
     for case in cases:
-        rows.append(run(case, args.repeat, args.solver))
+        rows.append(run(case, args.repeat, args.solver, args.auto_scale))
         print(f"{case.name} ({case.part}) N={case.N}: {rows[-1]['status']} in {rows[-1]['iterations']} iterations, "
               f"{rows[-1]['difference']:+.1e} from IPOPT", flush=True)
     text = table(rows)

@@ -10,6 +10,7 @@ from __future__ import annotations
 __all__ = [
     "ProblemDefinitionError",
     "DynamicsError",
+    "NonFiniteError",
     "ConstraintError",
     "SolverUnavailableError",
 ]
@@ -24,6 +25,14 @@ class DynamicsError(ValueError):
 
     Raised for a wrong shape, a wrong dtype, or non-finite values; the message
     says which callable, which node and which state.
+    """
+
+
+class NonFiniteError(DynamicsError):
+    """The user's dynamics, Jacobians or path constraints returned a non-finite value (overflow, NaN).
+
+    Where the guess or the re-simulation meets one it is raised; where a trial step's does, the step is
+    rejected as far too long and a shorter one is tried.
     """
 
 

@@ -334,11 +334,12 @@ def test_wrong_jacobians_stop_the_solve_before_it_iterates_naming_the_entry_and_
         seqcvx.solve(_car_with(_sign_error), check_jacobians=1)
 
 
-@pytest.mark.slow  # the car iterated with wrong Jacobians, then the right ones: 3 s (the fail-fast test above is quick)
+@pytest.mark.slow  # the car iterated with wrong Jacobians, then the right ones: 6 s (the fail-fast test above is quick)
 @_WRONG_JACOBIANS_OVERFLOW
-def test_a_false_infeasible_from_wrong_jacobians_says_so():
-    result = seqcvx.solve(_car_with(_sign_error), check_jacobians=False)
-    assert result.status is Status.INFEASIBLE
+def test_a_failure_from_wrong_jacobians_says_so():
+    # (The feasibility restoration's wrong model neither reaches feasibility nor a stationary point: no INFEASIBLE.)
+    result = seqcvx.solve(_car_with(_sign_error), check_jacobians=False, max_iterations=40)
+    assert result.status is Status.MAX_ITERATIONS
     assert "the derivatives seqcvx uses are wrong, which alone can cause this: 'jacobians' disagrees with complex " \
            "step: A[1, 0]" in result.message
     right = seqcvx.solve(_car_with(seqcvx.electric_car(2).jacobians))

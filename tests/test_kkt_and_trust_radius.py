@@ -19,7 +19,7 @@ import seqcvx
 from seqcvx.iteration.trust import TrustRadius
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
-from published import zermelo  # noqa: E402
+from published import planar_quadrotor, zermelo  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -91,3 +91,22 @@ def test_the_feasible_crossing_converges_at_a_kkt_point():
     assert result.success
     assert result.kkt_residual <= 1e-6
     assert np.all(np.abs(result.x[-1]) <= 1e-8)
+
+
+#: IPOPT on the planar quadrotor's transcription from the default guess (examples/published/planar_quadrotor.py).
+QUADROTOR_IPOPT = 203.40752158262663
+
+
+@pytest.mark.slow  # 26 iterations: 4 s
+def test_the_quadrotor_from_a_guess_below_the_disc_reaches_ipopts_optimum_to_1e_8():
+    """Issue 18, item 3: from below the disc it stopped CONVERGED at 203.410374 (1.4e-5 high) before the KKT test.
+    (IPOPT from this same guess stops at 203.40819, 3.3e-6 higher.)"""
+    N = 50
+    s = np.linspace(0.0, 1.0, N + 1)
+    x = np.zeros((N + 1, 6))
+    x[:, 0], x[:, 1] = 8.0 * s, -2.0 * np.sin(np.pi * s)  # under the disc of radius 1.2 about (4, -0.3)
+    x[1:-1, 3], x[1:-1, 4] = 2.0, -0.5 * np.pi * np.cos(np.pi * s[1:-1])
+    result = seqcvx.solve(planar_quadrotor.problem(N), initial_guess=(x, np.full((N, 2), 9.81 / 2)))
+    assert result.success, result.message
+    assert result.cost == pytest.approx(QUADROTOR_IPOPT, rel=1e-8)
+    assert np.min(result.x[:, 1]) < -1.4  # it passed below the disc

@@ -15,8 +15,9 @@ The ``x²/2`` part of the integrand is a cost state ``c' = x²/2`` (c(0) = 0), e
 part is exact under the zero-order hold, ``Σ_k u_k² Δt / 2``; the objective is ``c(t_f) + Σ_k u_k² Δt / 2``.
 N = 400 (Δt = 0.125, 2 RK4 substeps) so that the layers span several intervals: IPOPT's optimum of this
 transcription is 1.40099, 1.34992, 1.33574 at N = 100, 200, 400 (second order, Richardson limit about 1.3310,
-0.015 % from PSOPT's value).  Guess: PSOPT's, ``u = 0`` and ``x = 1`` (here
-from the node after x0), the cost state its integral ``t / 2``.
+0.015 % from PSOPT's value).  Its re-simulation finds 2 substeps too coarse for the layers (1.2e-5 scaled at
+the converged nodes): seqcvx raises them to 8 and the problem set compares it with IPOPT on that flow.
+Guess: PSOPT's, ``u = 0`` and ``x = 1`` (here from the node after x0), the cost state its integral ``t / 2``.
 """
 
 from __future__ import annotations

@@ -41,6 +41,11 @@ __all__ = ["wrong_jacobians", "check_derivatives", "DerivativeReport", "Derivati
 ROW_FLOOR = 1e-3
 #: The step of the central difference, relative to ``max(|z|, scale)``: about the cube root of the precision.
 DIFFERENCE_STEP = 6e-6
+#: The step of the second central difference, relative to the first, where the first disagrees (see
+#: ``compare_with_differences``).
+FINER_STEP = 0.1
+#: The finer central difference is allowed this many times its truncation error as the two estimate it.
+TRUNCATION_MARGIN = 10.0
 #: The rounding error allowed to a central difference: this many times the precision, times the function's size.
 ROUNDING = 100 * np.finfo(float).eps
 
@@ -338,18 +343,18 @@ class _FunctionCheck:
         where = [self.where[k] for k in keep]
         if not z.size:
             return [], notes
-        difference, noise = self.central_difference(z)
+        differences = [self.central_difference(z)]
         complex_step = self.complex_step(z, notes)
         found = []
         if complex_step is not None and self.analytic is None:
-            found.append(self.compare(complex_step, difference, "complex step vs central difference",
-                                      self.difference_rtol, z, where, noise))
+            found.append(self.compare_with_differences(complex_step, differences, "complex step vs central difference",
+                                                       z, where))
         if self.analytic is not None:
             given = [np.asarray(m, dtype=float) for m in self.analytic(*self.split(z), checked=False)]
             jacobian = np.concatenate(given, axis=2)
             label = "jacobians" if self.name == "dynamics" else "path_jacobians"
-            trusted = complex_step is not None and self.compare(
-                complex_step, difference, "", self.difference_rtol, z, where, noise) is None
+            trusted = complex_step is not None and self.compare_with_differences(
+                complex_step, differences, "", z, where) is None
             if trusted:
                 found.append(self.compare(jacobian, complex_step, f"{label} vs complex step", self.rtol, z, where))
             else:
@@ -357,15 +362,38 @@ class _FunctionCheck:
                     notes.append(f"complex step disagrees with central differences on the {self.name} (not "
                                  f"complex-step safe, but unused: '{label}' is given): '{label}' was compared with "
                                  "central differences")
-                found.append(self.compare(jacobian, difference, f"{label} vs central difference",
-                                          self.difference_rtol, z, where, noise))
+                found.append(self.compare_with_differences(jacobian, differences, f"{label} vs central difference",
+                                                           z, where))
         return [m for m in found if m is not None], notes
 
-    def central_difference(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The Jacobian by central differences and a bound on its rounding error in scaled units, both of
-        shape (K, n_out, n_in)."""
+    def compare_with_differences(self, value: np.ndarray, differences: list[tuple[np.ndarray, np.ndarray]],
+                                 comparison: str, z: np.ndarray, where: list[str]) -> DerivativeMismatch | None:
+        """The worst entry where ``value`` (K, n_out, n_in) disagrees with the central differences beyond
+        ``difference_rtol``.
+
+        ``differences`` holds the central difference (and its rounding bound) at ``DIFFERENCE_STEP``; where
+        ``value`` disagrees with it, one with a ``FINER_STEP`` times shorter step is added to the list (once)
+        and ``value`` is compared with that one, allowed ``TRUNCATION_MARGIN`` times its truncation error as
+        the two differences estimate it (second order: ``1 / FINER_STEP²`` times the longer one's).  A smooth
+        function that curves within the longer step (a smoothed ``max(0, s)`` of width 1e-3 on a clock scaled
+        by a horizon of 200 s) truncates both differences, and they disagree with each other; a dropped
+        imaginary part or a wrong Jacobian disagrees with two differences that agree.
+        """
+        difference, noise = differences[0]
+        found = self.compare(value, difference, comparison, self.difference_rtol, z, where, noise)
+        if found is None:
+            return None
+        if len(differences) == 1:
+            differences.append(self.central_difference(z, FINER_STEP))
+        finer, finer_noise = differences[1]
+        truncation = TRUNCATION_MARGIN * np.abs(difference - finer) * self.scale / (FINER_STEP**-2 - 1.0)
+        return self.compare(value, finer, comparison, self.difference_rtol, z, where, finer_noise + truncation)
+
+    def central_difference(self, z: np.ndarray, shrink: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """The Jacobian by central differences with ``shrink`` times the step ``DIFFERENCE_STEP`` and a bound on
+        its rounding error in scaled units, both of shape (K, n_out, n_in)."""
         K, n = z.shape
-        h = DIFFERENCE_STEP * np.maximum(np.abs(z), self.scale)  # (K, n)
+        h = shrink * DIFFERENCE_STEP * np.maximum(np.abs(z), self.scale)  # (K, n)
         steps = np.eye(n)[:, None, :] * h[None, :, :]  # (n, K, n)
         with np.errstate(all="ignore"):
             plus = self.call((z[None] + steps).reshape(n * K, n)).reshape(n, K, -1)

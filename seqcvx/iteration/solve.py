@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from ..backends import SOLVED
-from ..errors import ProblemDefinitionError
+from ..errors import NonFiniteError, ProblemDefinitionError
 from ..problem.problem import Problem
-from ..results.iteration_log import log_header, log_iterate, log_summary, verbose_output
+from ..results.iteration_log import log_header, log_iterate, log_note, log_summary, verbose_output
 from ..results.result import Iterate, Result, Status
 from ..transcription.discretize import DERIVATIVES, Derivatives, Discretization, discretize, discretize_many
 from ..transcription.flow_model import FlowModel
@@ -26,6 +26,7 @@ from .derivative_check import check_at_points, wrong_jacobians
 from .guess import initial_reference
 from .outcome import conclusion
 from .penalty import Penalty, SquaredInfeasibility
+from .scaling import RESCALINGS, guess_scales, outgrown_scales
 from .step import BACKTRACK, Reference, judge, linearisation_error, poor, predicted_reduction, shortened
 from .subproblem import Subproblem, SubproblemSolution
 from .time_budget import TimeBudget
@@ -41,10 +42,14 @@ EXACT_REJECTIONS = 3
 MULTIPLIER_JUMP = 10.0
 #: The mirrored fraction of negative curvature a rejected step restores at least (see :meth:`_Solve.adapt_mirror`).
 MIRROR_RESTART = 0.01
-#: A restoration whose last STATIONARY_WINDOW steps were accepted with a predicted reduction below STATIONARY_FALL of
-#: the squared infeasibility has found a stationary point of it: the problem is declared INFEASIBLE there.
+#: A restoration whose last STATIONARY_WINDOW accepted steps predicted a reduction below STATIONARY_FALL of the squared
+#: infeasibility, and whose probe (see PROBE_FRACTIONS) found none, has found a stationary point of it: the problem
+#: is declared INFEASIBLE there.
 STATIONARY_WINDOW = 3
 STATIONARY_FALL = 1e-2
+#: Fractions of the step at the trust weight's floor tried before a restoration is declared stationary (see
+#: :meth:`_Solve.probe`).
+PROBE_FRACTIONS = (1.0, 0.1, 0.01, 1e-3)
 #: Most feasibility restorations in one solve (a stall after the last one ends it INFEASIBLE).
 MAX_RESTORATIONS = 3
 #: Largest number of rounds that add the dense re-simulation's worst points between nodes.
@@ -61,6 +66,14 @@ RESTORATION_FLOOR = 1e-6
 #: steps of the optimality phase remove what is left (ending at 1e-2 of the infeasibility it began at, the
 #: quadrotor's first exact-dynamics step out of it had to remove 0.12 at once and was 29 scaled units long).
 RESTORED = 1e-6
+#: A default flow whose re-simulation disagrees with the converged nodes gets the substeps that would bring the error
+#: to FLOW_MARGIN times verify_tol, at most FLOW_GROWTH times more per round, in at most FLOW_ROUNDS rounds.
+FLOW_MARGIN = 0.1
+FLOW_GROWTH = 8.0
+FLOW_ROUNDS = 2
+#: A candidate where the user's functions are not finite is rejected and the next step boxed to half its length; after
+#: this many in a row the last one's error is raised (NaN where the solution must lie is the user's to fix).
+NOT_FINITE_TRIALS = 4
 #: Random points within the bounds at which every solve checks the derivatives, beside the guess's nodes.
 DERIVATIVE_POINTS = 2
 
@@ -100,6 +113,8 @@ class Settings:
     check_jacobians : bool
         Whether Jacobians given that disagree with independent derivatives at the guess stop the solve
         before it iterates (:attr:`~seqcvx.Status.WRONG_JACOBIANS`).
+    auto_scale : bool
+        Whether default scales are derived from the guess and the iterate (:mod:`seqcvx.iteration.scaling`).
     """
 
     max_iterations: int
@@ -115,6 +130,7 @@ class Settings:
     time_limit: float
     second_order: bool = True
     check_jacobians: bool = True
+    auto_scale: bool = False
 
     def __post_init__(self) -> None:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
@@ -141,6 +157,8 @@ class Settings:
                 f"'derivatives' must be one of {DERIVATIVES}, got {self.derivatives!r}.")
         if not isinstance(self.check_jacobians, bool):
             raise ProblemDefinitionError(f"'check_jacobians' must be True or False, got {self.check_jacobians!r}.")
+        if not isinstance(self.auto_scale, bool):
+            raise ProblemDefinitionError(f"'auto_scale' must be True or False, got {self.auto_scale!r}.")
 
 
 @contextlib.contextmanager
@@ -171,6 +189,7 @@ def solve(
     time_limit: float | None = None,
     second_order: bool = True,
     check_jacobians: bool = True,
+    auto_scale: bool = False,
     callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None = None,
     verbose: bool = False,
 ) -> Result:
@@ -276,6 +295,14 @@ def solve(
         default): a disagreement ends the solve at once with :attr:`Status.WRONG_JACOBIANS`, its message
         naming the entry, both values and the point; False: the solve iterates with them, and the message
         still reports the disagreement.  Without Jacobians given there is nothing to stop on.
+    auto_scale : bool
+        Derive the state and control scales the problem leaves at their defaults from the guess (raised, never
+        lowered, to each one's largest magnitude along it), and raise them again, up to three times, once an
+        iterate that meets its dynamics outgrows them tenfold (:mod:`seqcvx.iteration.scaling`); given scales
+        are kept and ``result.problem`` has the scales in use.  False (the default): the problem's scales.  It
+        helps problems whose unbounded states travel far from their scale of 1 (the hang glider's 1248 m:
+        CONVERGED in 38 iterations instead of 100 without), but did not help the published set's development
+        part as a whole, so it is not the default.
     callback : callable or None
         Called after every iteration as ``callback(iterate, x, u)`` with the
         :class:`Iterate` record and the reference after the step (shapes
@@ -315,7 +342,8 @@ def solve(
                             virtual_weight=virtual_weight, trust_weight=trust_weight,
                             trust_bounds=tuple(trust_bounds), derivatives=derivatives,
                             time_limit=math.inf if time_limit is None else time_limit,
-                            second_order=bool(second_order), check_jacobians=check_jacobians)
+                            second_order=bool(second_order), check_jacobians=check_jacobians,
+                            auto_scale=auto_scale)
         if callback is not None and not callable(callback):
             raise ProblemDefinitionError(f"'callback' must be callable as callback(iterate, x, u), got {callback!r}.")
         if problem.between_nodes and settings.derivatives != "variational":
@@ -345,17 +373,24 @@ class _Solve:
         self._kkt = math.nan  # the KKT residual at the reference (NaN at the guess)
         self.objective_weight = 1.0  # RESTORATION_WEIGHT while restoring feasibility
         self._restoration_predicted: list[float] = []  # each restoration step's predicted reduction, relative
+        self._probed = False  # whether this restoration's model was probed at the weight's floor (see probe)
         self._guess_reference: Reference | None = None  # the guess, where the first restoration starts
         self.restorations: list[list[int]] = []  # [first, last] iteration of each feasibility restoration
         self._last_multiplier: float | None = None
         self._infeasibility: list[tuple[float, float]] = []
         self._contradiction: str | None = None  # the convex constraints' contradiction, once looked for
         self.mirror = 1.0  # the mirrored fraction of negative curvature (see adapt_mirror)
+        self.flow_rounds = 0  # rounds that raised the flow's substeps (see _finer_flow)
+        self.substeps_raised: tuple[int, int] | None = None  # (first, last) substeps, once raised
+        self.rescalings = 0  # re-derivations of the default scales (see rescale)
+        self._not_finite: list[NonFiniteError] = []  # the errors of the trial points in a row that were not finite
 
     def run(self, initial_guess: Any) -> Result:
         """Iterate from ``initial_guess`` to a status, then re-simulate and report."""
-        problem = self.problem
-        x, w, linear = initial_reference(problem, self.model, initial_guess)  # (validation errors carry no note)
+        x, w, linear = initial_reference(self.problem, self.model, initial_guess)  # (validation errors carry no note)
+        problem = guess_scales(self.problem, self.model, x, w) if self.settings.auto_scale else self.problem
+        if problem is not self.problem:  # (the rollout's linearisation does not depend on the scales)
+            self.problem, self.model = problem, FlowModel(problem)
         if self.settings.derivatives != "variational" or self.points.inner or self.budget.finite:
             linear = None  # the rollout's own is not the one the iteration uses (or, with a limit, it is timed anew)
         self._guess = w[:, : problem.n_u].copy()
@@ -379,10 +414,13 @@ class _Solve:
         refinements = 0
         while True:
             status, reference = self.iterate(reference)
-            if not (status is Status.CONVERGED and problem.between_nodes and refinements < REFINEMENTS
-                    and self._refine(reference)):
+            if status is Status.CONVERGED and self._finer_flow(reference):
+                pass  # the flow is now finer: the iteration goes on from the converged point
+            elif not (status is Status.CONVERGED and problem.between_nodes and refinements < REFINEMENTS
+                      and self._refine(reference)):
                 return self.finish(reference, status)
-            refinements += 1
+            else:
+                refinements += 1
             reference = self.reference(reference.x, reference.w, reference.cost)
 
     # -- the reference and its merit ---------------------------------------------------------
@@ -437,7 +475,23 @@ class _Solve:
                     if resolved.solved:
                         candidate, exact_dynamics = resolved, resolved_exact
             with _annotate(f"seqcvx: raised while linearising about the candidate of iteration {iteration}"):
-                new = self.reference(candidate.x, candidate.w, candidate.cost)
+                new = self.trial(candidate)
+                if new is None:  # the user's functions are not finite at the candidate: rejected outright
+                    if len(self._not_finite) >= NOT_FINITE_TRIALS:
+                        error = self._not_finite[-1]
+                        error.add_note(f"seqcvx: the functions were not finite at the end of {len(self._not_finite)} "
+                                       "steps in a row, each rejected and the trust region tightened after it")
+                        raise error
+                    self.history.append(_record(iteration, candidate, math.inf, math.nan, math.nan, weight,
+                                                math.nan, False))
+                    if raised:
+                        self.penalty = kept_penalty
+                        reference = self.remerit(reference)
+                    self.trust.update(-math.inf)
+                    self.radius.shrink(candidate.step)
+                    if self.report(self.history[-1], reference):
+                        return Status.STOPPED_BY_CALLBACK, reference
+                    continue
                 predicted = predicted_reduction(reference, candidate, self.penalty, self.objective_weight)
                 if poor(reference, new, predicted) and reference.feasible and settings.second_order:
                     corrected = self.correct(reference, candidate, new, exact_dynamics, weight)
@@ -504,6 +558,13 @@ class _Solve:
                 return Status.CONVERGED, reference
             if stop:
                 return Status.STOPPED_BY_CALLBACK, reference
+            # (The magnitudes of a trajectory that meets its dynamics: an infeasible iterate's say little, the
+            # planar quadrotor's first step reached 49 m/s and its scales derived from it made it INFEASIBLE.)
+            if settings.auto_scale and accepted and not self.restoring and self.rescalings < RESCALINGS \
+                    and reference.feasible \
+                    and _scaled_max(self.problem, reference.linear.defect) <= max(tolerance, RESTORED):
+                reference = self.rescale(reference)
+                problem = self.problem  # (the scaled measures below and in the next iterations: the new scales)
             infeasibility = max(_scaled_max(problem, reference.linear.defect), reference.violation)
             self._infeasibility.append((candidate.needed, infeasibility))
             if self.restoring:
@@ -513,13 +574,22 @@ class _Solve:
                     reference = self.restore(reference, restoring=False)
                     continue
                 # How much the model of the squared infeasibility said this step could remove, relative to it.
-                self._restoration_predicted.append(predicted / max(reference.merit, 1e-300) if accepted else math.inf)
+                if accepted:
+                    self._restoration_predicted.append(predicted / max(reference.merit, 1e-300))
                 if _stationary(self._restoration_predicted):
-                    return Status.INFEASIBLE, reference
+                    probe = self.probe(reference, iteration + 1)
+                    if probe is None:
+                        return Status.INFEASIBLE, reference
+                    reference = probe
+                    if self.report(self.history[-1], reference):
+                        return Status.STOPPED_BY_CALLBACK, reference
             # Not while a step has just made good progress (after a run of rejected ones, say).
+            # (A restoration is judged by its stationarity alone: its squared infeasibility can fall steadily while
+            # the largest defect does not halve, as the hang glider's did from 48 to 3.8 in 15 steps; and one that
+            # neither becomes feasible nor stationary has shown nothing: it runs to max_iterations.)
             progressing = accepted and not math.isnan(rho) and rho >= TrustWeight.GOOD
-            if not progressing and _infeasibility_stalled(self._infeasibility, tolerance):
-                if self.restoring or len(self.restorations) >= MAX_RESTORATIONS:
+            if not progressing and not self.restoring and _infeasibility_stalled(self._infeasibility, tolerance):
+                if len(self.restorations) >= MAX_RESTORATIONS:
                     return Status.INFEASIBLE, reference
                 # The first restoration starts from the guess: the stalled iterate has often wandered far from
                 # it into the basin of an infeasible stationary point (the planar quadrotor's, restored from
@@ -567,9 +637,47 @@ class _Solve:
         self.mirror = 1.0
         self._infeasibility.clear()
         self._restoration_predicted = []
+        self._probed = False
         self._exact_rejected = 0
         reference.curvature = None
         return self.remerit(reference)
+
+    def probe(self, reference: Reference, iteration: int) -> Reference | None:
+        """Before a restoration is declared stationary: a step at the trust weight's floor without the box, and
+        along it, the first of ``PROBE_FRACTIONS`` of it that removes at least ``STATIONARY_FALL`` of the squared
+        infeasibility, recorded as iteration ``iteration``; the reference after it, or None (stationary).
+
+        The proximal weight is measured against nothing in the squared infeasibility, whose curvature can be
+        tiny (the bioreactor's bacteria near their bound of 1e-3 feel the flow only as ``1e-3 u``: at weight 10
+        its steps predicted 1e-3 of the infeasibility).  So a restoration whose accepted steps predict next to
+        nothing may be held back by the weight: once per restoration the Gauss-Newton step without it is tried,
+        shortened until the nonlinear infeasibility confirms a reduction.  Where none does, the infeasibility is
+        stationary.  On success the trust weight starts from the floor over the fraction taken.
+        """
+        if self._probed or len(self.history) >= self.settings.max_iterations:
+            return None
+        self._probed = True
+        radius, self.radius = self.radius, TrustRadius()
+        candidate, _ = self.propose(reference, self.trust.low)
+        self.radius = radius
+        if not candidate.solved:
+            return None
+        for fraction in PROBE_FRACTIONS:
+            shorter = candidate if fraction == 1.0 else shortened(reference, candidate, fraction, self.model,
+                                                                  self.subproblem.evaluate)
+            new = self.trial(shorter)
+            if new is None or reference.merit - new.merit < STATIONARY_FALL * reference.merit:
+                continue
+            predicted = predicted_reduction(reference, shorter, self.penalty, self.objective_weight)
+            rho = (reference.merit - new.merit) / predicted if predicted > 0 else math.nan
+            self.history.append(_record(iteration, shorter, new.merit, _scaled_max(self.problem, new.linear.defect),
+                                        new.violation, self.trust.low, rho, True))
+            self.trust.value = min(self.trust.low / fraction, self.trust.high)
+            self.radius = TrustRadius()
+            self._restoration_predicted = []
+            self.restorations[-1][1] = iteration
+            return new
+        return None
 
     def adapt_mirror(self, accepted: bool, weight: float) -> None:
         """Halve the mirrored negative curvature after a step accepted at the trust weight's lower bound (the
@@ -629,7 +737,10 @@ class _Solve:
         solution = self.subproblem.solve(reference.x, reference.w, reference.linear, reference.rows, weight,
                                          curvature=reference.curvature, mirror=self.mirror,
                                          weights=self.penalty.columns(self.problem.N, reference.rows),
-                                         time_limit=max(self.solver_time(), 0.0), radius=self.radius.value,
+                                         time_limit=max(self.solver_time(), 0.0),
+                                         # (a box about a point that breaks the convex constraints may exclude
+                                         # every point that meets them: the guess's, say)
+                                         radius=self.radius.value if reference.feasible else math.inf,
                                          objective_weight=self.objective_weight, squared=self.penalty.squared,
                                          **options)
         self.budget.record("program", self.budget.elapsed() - began - solution.solver_time)
@@ -640,6 +751,19 @@ class _Solve:
         direction of the forward differences (see :func:`~seqcvx.iteration.curvature.lagrangian_curvature`)."""
         linearisation = self.budget.expected("linearisation")
         return self.budget.expected("curvature", (self.model.n_x + self.model.n_w) * linearisation)
+
+    def trial(self, solution: SubproblemSolution) -> Reference | None:
+        """The reference at a trial point; None where the user's dynamics, Jacobians or path constraints are not
+        finite there (the step is far too long: an electrical vehicle's unbounded current reached 7e5 A on a
+        step at the restoration's lowest trust weight, and its speed squared overflowed)."""
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                new = self.reference(solution.x, solution.w, solution.cost)
+        except NonFiniteError as error:
+            self._not_finite.append(error)
+            return None
+        self._not_finite.clear()
+        return new
 
     def correct(self, reference: Reference, candidate: SubproblemSolution, new: Reference, exact_dynamics: bool,
                 weight: float) -> tuple[SubproblemSolution, Reference] | None:
@@ -653,7 +777,8 @@ class _Solve:
         if not corrected.solved:
             return None
         corrected = replace(corrected, solver_time=corrected.solver_time + candidate.solver_time)
-        return corrected, self.reference(corrected.x, corrected.w, corrected.cost)
+        new = self.trial(corrected)
+        return None if new is None else (corrected, new)
 
     def backtrack(self, reference: Reference,
                   candidate: SubproblemSolution) -> tuple[SubproblemSolution, Reference, float] | None:
@@ -669,7 +794,9 @@ class _Solve:
             predicted = predicted_reduction(reference, shorter, self.penalty, self.objective_weight)
             if predicted <= 0:
                 continue
-            new = self.reference(shorter.x, shorter.w, shorter.cost)
+            new = self.trial(shorter)
+            if new is None:
+                continue
             rho = (reference.merit - new.merit) / predicted
             if rho >= TrustWeight.POOR:
                 return shorter, new, rho
@@ -731,6 +858,69 @@ class _Solve:
         self.subproblem.reset()
         return True
 
+    def rescale(self, reference: Reference) -> Reference:
+        """``reference`` again under scales derived anew where the iterate has outgrown the derived ones
+        (:func:`~seqcvx.iteration.scaling.outgrown_scales`); itself if it has not.
+
+        The program, the penalty weights and the trust region are measured in the scaled units: all start
+        afresh, as at the end of a restoration.
+        """
+        problem = outgrown_scales(self.problem, reference.x, reference.w)
+        if problem is None:
+            return reference
+        log_note(f"the iterate outgrew the scales derived from the guess: x_scale {_vector(self.problem.x_scale)} -> "
+                 f"{_vector(problem.x_scale)}, u_scale {_vector(self.problem.u_scale)} -> {_vector(problem.u_scale)}")
+        self.rescalings += 1
+        self._adopt(problem)
+        self.subproblem.evaluate(reference.x, reference.w)  # (the objective's values, for its magnitude)
+        self.penalty = Penalty(problem.n_x, len(constraint_names(problem)), self.settings.virtual_weight,
+                               scale=self.subproblem.user.magnitude())
+        self.trust = TrustWeight(self.settings.trust_weight, self.settings.trust_bounds)
+        self.radius = TrustRadius()
+        self.mirror = 1.0
+        self._infeasibility.clear()
+        self._exact_rejected = 0
+        self._last_multiplier = None
+        guess = self._guess_reference
+        if guess is not None:
+            self._guess_reference = self.reference(guess.x, guess.w, guess.cost, feasible=guess.feasible,
+                                                   linear=guess.linear)
+        return self.reference(reference.x, reference.w, reference.cost, linear=reference.linear)
+
+    def _adopt(self, problem: Problem) -> None:
+        """Iterate on ``problem`` (the same problem with other scales or substeps) from now on."""
+        self.problem = problem
+        self.model = FlowModel(problem)
+        self.subproblem = Subproblem(problem, self.model, solver=self.solver, virtual_weight=1.0)
+        self._dense = None
+
+    def _finer_flow(self, reference: Reference) -> bool:
+        """Raise a default ``substeps`` when the re-simulation of a converged reference disagrees with its nodes
+        beyond ``verify_tol``; True if it was raised (the iteration then goes on with the finer flow).
+
+        The disagreement of a converged reference, whose defects vanish, is the Runge-Kutta flow's truncation
+        error, which falls as the fourth power of the step: the substeps are multiplied by the fourth root of
+        the error over ``FLOW_MARGIN`` times the tolerance (at most ``FLOW_GROWTH`` times per round, at most
+        ``FLOW_ROUNDS`` rounds).  Substeps the user gave are their transcription and are kept.
+        """
+        problem = self.problem
+        if problem.substeps_given or self.flow_rounds >= FLOW_ROUNDS \
+                or len(self.history) >= self.settings.max_iterations:
+            return False
+        error = self.dense_simulation(reference).max_node_error
+        if not error > self.settings.verify_tol:
+            return False
+        factor = min((error / (FLOW_MARGIN * self.settings.verify_tol)) ** 0.25, FLOW_GROWTH)
+        substeps = 2 * math.ceil(problem.substeps * factor / 2)
+        if substeps <= problem.substeps:
+            return False
+        log_note(f"the re-simulation disagrees with the nodes by {error:.3g} (scaled): the flow's substeps "
+                 f"raised from {problem.substeps} to {substeps}")
+        self.flow_rounds += 1
+        self.substeps_raised = (self.substeps_raised[0] if self.substeps_raised else problem.substeps, substeps)
+        self._adopt(problem.with_substeps(substeps))
+        return True
+
     # -- the end -----------------------------------------------------------------------------
 
     def finish(self, reference: Reference, status: Status) -> Result:
@@ -741,6 +931,10 @@ class _Solve:
                                      settings=self.settings, history=history, penalty=self.penalty,
                                      solver=self.solver, contradiction=self._contradiction, guess=self._guess,
                                      derivatives=self._derivatives)
+        if self.substeps_raised is not None:
+            first, last = self.substeps_raised
+            message += (f"; the flow's substeps were raised from {first} to {last} (the re-simulation of the "
+                        f"converged nodes disagreed with them: see Problem.substeps; result.problem has {last})")
         if status is Status.INFEASIBLE and self.restoring:
             first, last = self.restorations[-1]
             message += (f"; a feasibility restoration (iterations {first + 1}-{last}) minimised the squared scaled "
@@ -759,17 +953,23 @@ class _Solve:
         return result
 
 
+def _vector(values: np.ndarray) -> str:
+    return "[" + ", ".join(f"{v:.3g}" for v in values) + "]"
+
+
 def _scaled_max(problem: Problem, defect: np.ndarray) -> float:
     return float(np.max(np.abs(defect / problem.x_scale)))
 
 
 def _stationary(predicted: list[float], window: int = STATIONARY_WINDOW) -> bool:
-    """True when each of a restoration's last ``window`` steps was accepted and its model of the squared
-    infeasibility predicted a reduction below ``STATIONARY_FALL`` of it: the Gauss-Newton model itself sees no
-    way to reduce the infeasibility further (its gradient vanishes), although it is positive.
+    """True when each of a restoration's last ``window`` accepted steps had its model of the squared
+    infeasibility predict a reduction below ``STATIONARY_FALL`` of it: the Gauss-Newton model sees no way to
+    reduce the infeasibility further within the trust region, although it is positive.  (Rejected steps between
+    them do not count: at the alternating weights of a stationary point, Zermelo's crossing within T <= 4, every
+    other step is rejected.)
 
-    ``predicted`` holds, per restoration step, the predicted reduction relative to the squared infeasibility
-    after it (``inf`` for a rejected step)."""
+    ``predicted`` holds, per accepted restoration step, the predicted reduction relative to the squared
+    infeasibility after it."""
     return len(predicted) >= window and all(value <= STATIONARY_FALL for value in predicted[-window:])
 
 

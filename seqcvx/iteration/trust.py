@@ -138,3 +138,16 @@ class TrustRadius:
         self._rejected = math.nan
         if rho >= TrustWeight.GOOD:
             self.value = math.inf
+
+    def shrink(self, step: float) -> None:
+        """Box the next step to ``SHRINK`` times ``step`` (a step rejected outright: the functions were not finite
+        at its end).
+
+        Parameters
+        ----------
+        step : float
+            The rejected step's largest scaled change.
+        """
+        if math.isfinite(step):
+            self.value = self.SHRINK * min(step, self.value)
+            self._rejected = step

@@ -7,6 +7,7 @@ linearised like the dynamics, at the nodes and, with ``between_nodes=True``, bet
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -18,7 +19,7 @@ from ..errors import ProblemDefinitionError
 from .complex_step import complex_step_jacobians, complex_step_value_and_jacobians
 from .probe import check_dynamics, path_constraint_count, path_scale_in_use
 from .return_checks import check_path_values, checked_dynamics, checked_jacobians
-from .validation import bounds, count, labels, scale
+from .validation import bounds, count, labels, scale, substep_count
 from .validation import horizon as parse_horizon
 
 __all__ = ["Problem"]
@@ -155,6 +156,12 @@ class Problem:
         The path constraints' scales in use.
     substeps : int
         Runge-Kutta 4 steps per interval in use (given or by default).
+    scales_given : tuple of bool
+        Whether ``x_scale``, ``u_scale`` and ``path_scale`` were given (:func:`~seqcvx.solve` derives the
+        others from the guess, see :mod:`seqcvx.iteration.scaling`).
+    substeps_given : bool
+        Whether ``substeps`` was given (:func:`~seqcvx.solve` raises a default one until the re-simulation
+        verifies the flow).
     state_names, control_names, parameter_names, path_names : tuple of str
         Labels: the given ones, by default ``("x[0]", "x[1]", ...)``, ``("u[0]", ...)``, ``("p[0]", ...)``,
         ``("g[0]", ...)``.
@@ -218,11 +225,9 @@ class Problem:
         self.final_time_bounds = (low, high)
         self.horizon = (low, high) if self.free_final_time else low
         self.final_time_scale = high
+        self.substeps_given = substeps is not None
         if substeps is None:
             substeps = max(2, 2 * math.ceil(_RK_STEPS_PER_HORIZON / (2 * self.N)))
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) \
-                or substeps < 2 or substeps % 2:
-            raise ProblemDefinitionError(f"'substeps' must be an even integer >= 2, got {substeps!r}.")
 
         self.dynamics = dynamics
         self.x0 = x0
@@ -238,9 +243,10 @@ class Problem:
             raise ProblemDefinitionError(f"'x0' violates 'x_bounds' at state {outside[0]}: {x0[outside[0]]}.")
         self.x_scale = scale(x_scale, "x_scale", self.x_bounds)
         self.u_scale = scale(u_scale, "u_scale", self.u_bounds)
+        self.scales_given = (x_scale is not None, u_scale is not None, path_scale is not None)
         self.p_scale = scale(p_scale, "p_scale", self.p_bounds)
         self.initial_guess = initial_guess
-        self.substeps = int(substeps)
+        self.substeps = substep_count(substeps)
         self.between_nodes = bool(between_nodes)
         self.state_names = labels(state_names, "state_names", self.n_x, "x")
         self.control_names = labels(control_names, "control_names", self.n_u, "u")
@@ -255,6 +261,45 @@ class Problem:
         self.n_g = 0 if path_constraints is None else path_constraint_count(self)
         self.path_names = labels(path_names, "path_names", self.n_g, "g")
         self.path_scale = path_scale_in_use(self, path_scale)
+
+    def with_scales(self, x_scale: np.ndarray, u_scale: np.ndarray) -> Problem:
+        """A copy of the problem with other state and control scales, its default path scales derived anew.
+
+        Parameters
+        ----------
+        x_scale : ndarray, shape (n_x,)
+            The states' scales, finite and positive.
+        u_scale : ndarray, shape (n_u,)
+            The controls' scales, finite and positive.
+
+        Returns
+        -------
+        Problem
+            A shallow copy: the same functions, bounds and names.
+        """
+        rescaled = copy.copy(self)
+        rescaled.x_scale = scale(x_scale, "x_scale", self.x_bounds)
+        rescaled.u_scale = scale(u_scale, "u_scale", self.u_bounds)
+        if not self.scales_given[2]:
+            rescaled.path_scale = path_scale_in_use(rescaled, None)
+        return rescaled
+
+    def with_substeps(self, substeps: int) -> Problem:
+        """A copy of the problem whose flow takes another number of Runge-Kutta 4 steps per interval.
+
+        Parameters
+        ----------
+        substeps : int
+            Steps per interval, even and >= 2.
+
+        Returns
+        -------
+        Problem
+            A shallow copy: the same functions, bounds, scales and names.
+        """
+        finer = copy.copy(self)
+        finer.substeps = substep_count(substeps)
+        return finer
 
     # -- the grid ----------------------------------------------------------------------------
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import DynamicsError
+from ..errors import DynamicsError, NonFiniteError
 
 __all__ = ["checked_dynamics", "checked_jacobians", "check_path_values"]
 
@@ -64,7 +64,7 @@ def checked_dynamics(value: Any, x: np.ndarray, u: np.ndarray, state_names: Sequ
         bad = ~np.isfinite(dx)
         if bad.any():
             k, j = np.argwhere(bad)[0]
-            raise DynamicsError(
+            raise NonFiniteError(
                 f"'dynamics' returned {dx[k, j]} for state {j} ({state_names[j]!r}) "
                 f"at row {k} of the batch (x={x[k]}, u={u[k]}).")
     return dx
@@ -111,7 +111,7 @@ def checked_jacobians(values: Any, label: str, names: Sequence[str], shapes: Seq
         if matrix.shape != shape:
             raise DynamicsError(f"'{label}' returned {name} of shape {matrix.shape}; expected {shape}.")
         if not np.all(np.isfinite(matrix)):
-            raise DynamicsError(f"'{label}' returned a non-finite entry in {name}.")
+            raise NonFiniteError(f"'{label}' returned a non-finite entry in {name}.")
     return matrices
 
 
@@ -141,5 +141,5 @@ def check_path_values(g: np.ndarray, K: int, n_g: int, names: Sequence[str]) -> 
         bad = ~np.isfinite(g)
         if bad.any():
             k, j = np.argwhere(bad)[0]
-            raise DynamicsError(f"'path_constraints' returned {g[k, j]} for constraint {j} ({names[j]!r}) "
+            raise NonFiniteError(f"'path_constraints' returned {g[k, j]} for constraint {j} ({names[j]!r}) "
                                 f"at row {k} of the batch.")

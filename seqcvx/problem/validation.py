@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import ProblemDefinitionError
 
-__all__ = ["vector", "bounds", "scale", "labels", "count", "horizon"]
+__all__ = ["vector", "bounds", "scale", "labels", "count", "substep_count", "horizon"]
 
 
 def vector(value: Any, name: str, size: int) -> np.ndarray:
@@ -102,6 +102,23 @@ def scale(value: Any, name: str, limits: tuple[np.ndarray, np.ndarray]) -> np.nd
     if not np.all(np.isfinite(result) & (result > 0)):
         raise ProblemDefinitionError(f"'{name}' must be finite and positive, got {result}.")
     return result
+
+
+def substep_count(value: Any) -> int:
+    """The Runge-Kutta 4 steps per interval: an even integer >= 2.
+
+    Parameters
+    ----------
+    value : int
+        The given count.
+
+    Returns
+    -------
+    int
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 2 or value % 2:
+        raise ProblemDefinitionError(f"'substeps' must be an even integer >= 2, got {value!r}.")
+    return int(value)
 
 
 def labels(value: Sequence[str] | None, name: str, size: int, stem: str | None) -> tuple[str, ...]:

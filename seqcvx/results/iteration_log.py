@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from ..problem.problem import Problem
     from .result import Iterate, Result
 
-__all__ = ["LOGGER", "SUMMARY_LOGGER", "verbose_output", "log_header", "log_iterate", "log_summary"]
+__all__ = ["LOGGER", "SUMMARY_LOGGER", "verbose_output", "log_header", "log_iterate", "log_note", "log_summary"]
 
 #: The logger of the iteration log: the header and one line per iteration (and, through its child
 #: :data:`SUMMARY_LOGGER`, the closing block).
@@ -122,6 +122,17 @@ def log_iterate(record: Iterate) -> None:
         _number(record.virtual_control, 9, 1), _number(record.defect, 9, 1), _number(record.step, 9, 1),
         _number(record.trust_weight, 9, 1), rho, _number(record.kkt, 9, 1), accepted, 1e3 * record.solver_time,
     )
+
+
+def log_note(text: str) -> None:
+    """Log a line between the iteration lines: an event of the solve (the flow made finer, say).
+
+    Parameters
+    ----------
+    text : str
+        What happened, without the leading ``"seqcvx: "``.
+    """
+    LOGGER.info("seqcvx: %s", text)
 
 
 def log_summary(result: Result) -> None:
