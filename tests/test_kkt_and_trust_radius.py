@@ -110,3 +110,18 @@ def test_the_quadrotor_from_a_guess_below_the_disc_reaches_ipopts_optimum_to_1e_
     assert result.success, result.message
     assert result.cost == pytest.approx(QUADROTOR_IPOPT, rel=1e-8)
     assert np.min(result.x[:, 1]) < -1.4  # it passed below the disc
+
+
+@pytest.mark.slow  # Goddard's rocket twice: 10 s
+def test_steps_that_beat_their_model_at_the_weights_floor_are_lengthened(monkeypatch):
+    """Goddard's singular tail: at the trust weight's floor ρ stays at 1.0-1.7 step after step; lengthening such
+    steps (x2, x4, x8 while the merit falls and the convex constraints hold) reaches the same optimum sooner."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    import references
+
+    lengthened = seqcvx.solve(references.make_problem("goddard_rocket", 100))
+    monkeypatch.setattr(seqcvx.iteration.solve, "EXTRAPOLATE", ())
+    plain = seqcvx.solve(references.make_problem("goddard_rocket", 100))
+    assert lengthened.success and plain.success
+    assert lengthened.cost == pytest.approx(plain.cost, rel=1e-6)
+    assert lengthened.iterations <= plain.iterations - 5

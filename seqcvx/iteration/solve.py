@@ -50,6 +50,12 @@ STATIONARY_FALL = 1e-2
 #: Fractions of the step at the trust weight's floor tried before a restoration is declared stationary (see
 #: :meth:`_Solve.probe`).
 PROBE_FRACTIONS = (1.0, 0.1, 0.01, 1e-3)
+#: A step accepted at the trust weight's floor with ρ at least EXTRAPOLATE_RHO is lengthened by these factors in turn
+#: while the merit falls (see :meth:`_Solve.extrapolate`); CONVEX_SLACK is the convex constraints' violation allowed
+#: (relative to 1 + |cost|) at a lengthened step.
+EXTRAPOLATE_RHO = 1.5
+EXTRAPOLATE = (2.0, 4.0, 8.0)
+CONVEX_SLACK = 1e-9
 #: Most feasibility restorations in one solve (a stall after the last one ends it INFEASIBLE).
 MAX_RESTORATIONS = 3
 #: Largest number of rounds that add the dense re-simulation's worst points between nodes.
@@ -199,7 +205,9 @@ def solve(
     reference, solves the convex subproblem with a proximal trust region, an L1-penalised
     virtual control and L1-penalised buffers on the path constraints, and judges the
     candidate by the ratio of actual to predicted reduction of the nonlinear merit
-    ``J + virtual_weight * (sum |defect| + sum max(g, 0))`` (scaled).  Success is declared
+    ``J + virtual_weight * (sum |defect| + sum max(g, 0))`` (scaled); a step accepted at the trust
+    weight's lower bound that gained over ``EXTRAPOLATE_RHO`` times its prediction is lengthened while
+    the merit falls, and a candidate where the user's functions are not finite is rejected.  Success is declared
     only on an accepted step at which the transcribed problem's scaled KKT residual (its
     Lagrangian's stationarity with the subproblem's multipliers, the nonconvex constraints'
     complementarity, the nonlinear defects and violations) is below ``kkt_tol``, the step or
@@ -208,7 +216,9 @@ def solve(
     between them).  When the iteration stalls on infeasibility, a feasibility restoration
     minimises the squared scaled infeasibility alone (the first from the guess) and hands back to
     the objective once it is feasible; ``INFEASIBLE`` says that a restoration stopped where the
-    infeasibility is stationary and positive.
+    infeasibility is stationary and positive (its model predicting no reduction, not even at the trust
+    weight's floor).  A converged iterate whose re-simulation disagrees with its nodes gets a finer
+    flow where ``Problem.substeps`` was left at its default, and the iteration goes on.
 
     Parameters
     ----------
@@ -503,6 +513,9 @@ class _Solve:
                 if shorter is not None:
                     candidate, new, rho = shorter
                     accepted = True
+            if accepted and rho >= EXTRAPOLATE_RHO and exact_dynamics and not self.restoring \
+                    and weight <= settings.trust_bounds[0] * (1.0 + 1e-9):
+                candidate, new = self.extrapolate(reference, candidate, new)
             self.adapt_mirror(accepted, weight)
             # A step the hard trust region held back is small because of the box, not because the point is
             # stationary: the small-change guard does not count it (a step below step_tol still does).
@@ -779,6 +792,31 @@ class _Solve:
         corrected = replace(corrected, solver_time=corrected.solver_time + candidate.solver_time)
         new = self.trial(corrected)
         return None if new is None else (corrected, new)
+
+    def extrapolate(self, reference: Reference, candidate: SubproblemSolution,
+                    new: Reference) -> tuple[SubproblemSolution, Reference]:
+        """A step accepted at the trust weight's floor whose merit fell far more than its model predicted,
+        lengthened by the factors of ``EXTRAPOLATE`` while the merit keeps falling and the convex constraints
+        hold; the longest such (or the step itself) and the reference after it.
+
+        ρ ≈ 2 at the floor, step after step, says the merit is nearly linear along the step where the model
+        curves: the ducted fan's and Goddard's singular tails, whose steps shrank by 12 % an iteration."""
+        best = (candidate, new)
+        for factor in EXTRAPOLATE:
+            if not self.budget.allows(self.budget.expected("linearisation")):
+                break
+            x = reference.x + factor * (candidate.x - reference.x)
+            w = reference.w + factor * (candidate.w - reference.w)
+            cost, violation = self.subproblem.evaluate(x, w)
+            if violation > CONVEX_SLACK * (1.0 + abs(cost)):
+                break
+            longer = shortened(reference, candidate, factor, self.model, self.subproblem.evaluate)
+            after = self.trial(longer)
+            if after is None or after.merit >= best[1].merit:
+                break
+            best = (longer, after)
+        self.subproblem.evaluate(best[0].x, best[0].w)  # (the user's values at the step taken, as after a solve)
+        return best
 
     def backtrack(self, reference: Reference,
                   candidate: SubproblemSolution) -> tuple[SubproblemSolution, Reference, float] | None:
