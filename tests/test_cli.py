@@ -123,7 +123,7 @@ def test_car_parameter_options_reach_the_model(capsys):
 
 
 def test_an_infeasible_car_exits_non_zero_with_a_one_line_reason(capsys):
-    assert main(["car", "--duration", "3", "--nodes", "10", "--max-iterations", "30", "--quiet"]) == 1
+    assert main(["car", "--duration", "3", "--nodes", "10", "--max-iterations", "40", "--quiet"]) == 1
     captured = capsys.readouterr()
     assert captured.err.startswith("seqcvx: INFEASIBLE: the problem appears infeasible")
     assert captured.err.count("\n") == 1

@@ -95,7 +95,8 @@ def test_a_ready_made_problem_is_solved_by_name(capsys):
     out = capsys.readouterr().out
     assert out.startswith("minimum-time double integrator: N = 10, n_x = 2, n_u = 1, solver piqp\n")
     assert _cost(out) == pytest.approx(minimum_time(), rel=1e-6)  # 2 s: bang-bang at |a| = 1 over 1 m
-    assert "final time                = 2 s (free)" in out
+    final = re.search(r"final time                = ([0-9.]+) s \(free\)", out)
+    assert final and float(final.group(1)) == pytest.approx(2.0, rel=1e-6)
 
 
 def test_save_then_show_prints_the_same_summary_and_draws_it(capsys, problem_file, tmp_path):

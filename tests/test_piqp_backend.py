@@ -47,10 +47,22 @@ def _solvable(items: list) -> list:
     return [item for item in items if make_backend("clarabel").solve(item.program, accuracy=1e-8).z is not None]
 
 
-#: Multipliers agree to this, relative to the largest: the car's subproblems are well conditioned; the
-#: unicycle's first ones (virtual control about the straight line through the zones) have duals that
-#: the two solvers' 1e-8 tolerances fix only to about 3e-6.
+#: The KKT conditions hold to this, relative to the largest multiplier, with PIQP's multipliers mapped back to
+#: the program's rows.  (Where the multipliers are unique they agree with Clarabel's to about 1e-9 on the car and
+#: 3e-6 on the unicycle's first subproblems; two of the car's subproblems at small trust weights have a bound
+#: active with the dynamics, where both solvers' multipliers meet the KKT conditions to 1e-11 and differ by 1e-5:
+#: the multipliers are not unique, so the conditions, not Clarabel's values, are what is tested.)
 DUAL_RTOL = {"car": 1e-6, "unicycle": 1e-5}
+
+
+def _kkt_residuals(program: ConicProgram, z: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """The stationarity ``|P z + q + Aᵀ y|`` and the complementarity ``|y (b - A z)|`` on the non-negative rows
+    (largest entries) of a solution of ``program``, its upper-triangular ``P`` made whole."""
+    P = sp.triu(program.P) + sp.triu(program.P, 1).T
+    stationarity = np.max(np.abs(P @ z + program.q + program.A.T @ y))
+    first = program.cones[0][1]
+    slack = program.b[first:] - program.A[first:] @ z
+    return float(stationarity), float(np.max(np.abs(y[first:] * slack)))
 
 
 @pytest.mark.parametrize("kind", sorted(DUAL_RTOL))
@@ -67,11 +79,13 @@ def test_piqp_reaches_clarabels_optimum_and_multipliers_on_every_recorded_subpro
         ours, reference = script.objective(program, mine.z), script.objective(program, theirs.z)
         assert ours == pytest.approx(reference, rel=1e-6, abs=1e-6)
         scale = max(1.0, float(np.max(np.abs(theirs.y))))
-        np.testing.assert_allclose(mine.y, theirs.y, rtol=0, atol=DUAL_RTOL[kind] * scale)
-        # The rows passed to PIQP as variable bounds get their multipliers back, in Clarabel's sign.
+        # The rows passed to PIQP as variable bounds get their multipliers back, in Clarabel's sign: with them the
+        # KKT conditions hold (a wrong sign or row would break the stationarity), as with Clarabel's.
         rows = backend._split.bound_rows
         assert rows.size > 0
-        np.testing.assert_allclose(mine.y[rows], theirs.y[rows], rtol=0, atol=DUAL_RTOL[kind] * scale)
+        stationarity, complementarity = _kkt_residuals(program, mine.z, mine.y)
+        assert stationarity <= DUAL_RTOL[kind] * scale and complementarity <= DUAL_RTOL[kind] * scale
+        assert max(_kkt_residuals(program, theirs.z, theirs.y)) <= DUAL_RTOL[kind] * scale
         bound_multipliers.append(float(np.max(mine.y[rows])))
         assert np.min(mine.y[program.cones[0][1]:]) >= -1e-9  # y >= 0 on the non-negative rows
     assert max(bound_multipliers) > 1.0  # some bound is active: the comparison is not of zeros

@@ -56,7 +56,7 @@ def test_quiet_prints_the_summary_only_and_a_range_is_start_stop_count(capsys, t
 
 
 def test_a_sweep_with_no_point_solved_exits_1(capsys, tmp_path):
-    assert main(["sweep", "car", "--duration", "3", "--nodes", "10", "--max-iterations", "30", "--workers", "1",
+    assert main(["sweep", "car", "--duration", "3", "--nodes", "10", "--max-iterations", "40", "--workers", "1",
                  "-q", "--out", str(tmp_path)]) == 1
     assert capsys.readouterr().err == "seqcvx: no point of the 1 was solved\n"
     assert _csv(tmp_path / "sweep.csv")[0]["status"] == "INFEASIBLE"

@@ -13,7 +13,7 @@ __all__ = ["TrustWeight", "TrustRadius"]
 class TrustWeight:
     """Adapts the proximal weight ``w`` from the ratio ρ of actual to predicted reduction.
 
-    ρ < 0.01: reject, ``w × 2``; ρ < 0.1: accept, ``w × 2``; ρ < 0.8: accept, keep
+    ρ < 0.01: reject, ``w × 2``; ρ < 0.1: accept, ``w × 2``; ρ < 0.4: accept, keep
     (unless the step left virtual control); otherwise accept, ``w × 0.5`` — but never
     below twice the last weight that produced a rejection (a floor that halves on every
     accepted step), so the weight does not fall straight back to a value that has just
