@@ -7,6 +7,7 @@ The first remedy of the first row (the weight the message names) is shown by
 
 import inspect
 import re
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,19 @@ def test_the_table_names_real_statuses_and_options():
     assert "over 20 times the largest multiplier" in SECTION and outcome.HEAVY_PENALTY == 20.0
     assert "four times the multiplier" in SECTION and "virtual_weight={4.0 * largest:.3g}" in \
         Path(outcome.__file__).read_text(encoding="utf-8")
+
+
+@pytest.mark.slow  # the hang glider twice: 100 and 38 iterations, 8 s
+def test_default_scales_far_below_the_states_hold_the_iteration_back_and_auto_scale_converges():
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    from published import hang_glider
+
+    held = seqcvx.solve(hang_glider.problem(100))
+    assert held.status is seqcvx.Status.MAX_ITERATIONS and held.problem.x_scale[0] == 1.0
+    assert np.max(held.x[:, 0]) > 1000.0  # the range, on a scale of 1
+    scaled = seqcvx.solve(hang_glider.problem(100), auto_scale=True)
+    assert scaled.success and scaled.iterations <= 40
+    assert scaled.cost == pytest.approx(held.cost, rel=1e-6)  # the same optimum, reached in time
 
 
 @pytest.mark.slow  # 100 iterations held back: 3 s
