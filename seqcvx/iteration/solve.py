@@ -411,8 +411,7 @@ class _Solve:
         self.solver = self.subproblem.choice.name  # the back-end "auto" chose
         with _annotate("seqcvx: raised while linearising about the initial guess (iteration 0)"):
             cost, violation = self.subproblem.evaluate(x, w)
-            self.penalty = Penalty(problem.n_x, len(constraint_names(problem)), self.settings.virtual_weight,
-                                   scale=self.subproblem.user.magnitude())
+            self.penalty = self.fresh_penalty()
             # A guess that breaks the convex constraints has no comparable merit: its first step is taken.
             reference = self.reference(x, w, cost, feasible=violation <= 1e-9 * (1.0 + abs(cost)), linear=linear)
             self._guess_reference = reference
@@ -636,24 +635,34 @@ class _Solve:
         low, high = self.settings.trust_bounds
         # The squared infeasibility shrinks as it is restored: so must the proximal weight that may be needed
         # beside it (at the optimality phase's floor the proximal term held the car's restorations to 1 % per step).
-        self.trust = TrustWeight(self.settings.trust_weight,
-                                 (low * RESTORATION_FLOOR, high) if restoring else (low, high))
+        self.restart((low * RESTORATION_FLOOR, high) if restoring else (low, high))
         if restoring:
             self.restorations.append([iteration, iteration])
             # The squared infeasibility, unit weights (the optimality phase's weights, grown to exceed the
             # multipliers, would dwarf the proximal term and the steps would be unbounded).
             self.penalty = SquaredInfeasibility(self.problem.n_x, len(constraint_names(self.problem)))
         else:  # the optimality phase's weights start afresh: they had grown on the stalled iterates
-            self.penalty = Penalty(self.problem.n_x, len(constraint_names(self.problem)), self.settings.virtual_weight,
-                                   scale=self.subproblem.user.magnitude())
+            self.penalty = self.fresh_penalty()
+        self._restoration_predicted = []
+        self._probed = False
+        reference.curvature = None
+        return self.remerit(reference)
+
+    def fresh_penalty(self) -> Penalty:
+        """The optimality phase's adaptive L1 weights from scratch, in the unit of the objective's magnitude at the
+        values last set (:meth:`~seqcvx.iteration.user_program.UserProgram.magnitude`)."""
+        return Penalty(self.problem.n_x, len(constraint_names(self.problem)), self.settings.virtual_weight,
+                       scale=self.subproblem.user.magnitude())
+
+    def restart(self, bounds: tuple[float, float]) -> None:
+        """Begin a phase (a restoration, its end, new scales): the trust weight at its initial value within
+        ``bounds``, no box, the negative curvature mirrored whole, and no record of stalled subproblems or of
+        rejected exact-dynamics steps."""
+        self.trust = TrustWeight(self.settings.trust_weight, bounds)
         self.radius = TrustRadius()
         self.mirror = 1.0
         self._infeasibility.clear()
-        self._restoration_predicted = []
-        self._probed = False
         self._exact_rejected = 0
-        reference.curvature = None
-        return self.remerit(reference)
 
     def probe(self, reference: Reference, iteration: int) -> Reference | None:
         """Before a restoration is declared stationary: a step at the trust weight's floor without the box, and
@@ -911,13 +920,8 @@ class _Solve:
         self.rescalings += 1
         self._adopt(problem)
         self.subproblem.evaluate(reference.x, reference.w)  # (the objective's values, for its magnitude)
-        self.penalty = Penalty(problem.n_x, len(constraint_names(problem)), self.settings.virtual_weight,
-                               scale=self.subproblem.user.magnitude())
-        self.trust = TrustWeight(self.settings.trust_weight, self.settings.trust_bounds)
-        self.radius = TrustRadius()
-        self.mirror = 1.0
-        self._infeasibility.clear()
-        self._exact_rejected = 0
+        self.penalty = self.fresh_penalty()
+        self.restart(self.settings.trust_bounds)
         self._last_multiplier = None
         guess = self._guess_reference
         if guess is not None:

@@ -243,11 +243,9 @@ class Subproblem:
         A_hat, B_hat = self._scaled_jacobians(linear)
         xs, ws = x / sx, w / sw
         c_hat = linear.flow / sx - np.einsum("kij,kj->ki", A_hat, xs[:-1]) - np.einsum("kij,kj->ki", B_hat, ws)
-        layout.A.data[layout.A_pos] = -A_hat
-        layout.A.data[layout.B_pos] = -B_hat
+        _write_linear_rows(layout, layout.A.data, A_hat, B_hat, rows)
         layout.b[: N * n] = c_hat.ravel() if correction is None else (c_hat + correction[0]).ravel()
         if rows is not None:
-            layout.A.data[layout.E_pos] = rows.coefficients
             reference = np.concatenate([xs[rows.node], ws[rows.interval]], axis=1)
             layout.b[layout.elastic_rows] = np.einsum("rj,rj->r", rows.coefficients, reference) - rows.value
             if correction is not None:
@@ -432,12 +430,8 @@ class Subproblem:
         if solution.y is None or solution.gradient is None or solution.key not in self._layouts:
             return math.nan, math.nan
         layout = self._layouts[solution.key]
-        A_hat, B_hat = self._scaled_jacobians(linear)
         A = layout.A.copy()
-        A.data[layout.A_pos] = -A_hat
-        A.data[layout.B_pos] = -B_hat
-        if rows is not None and rows.value.size:
-            A.data[layout.E_pos] = rows.coefficients
+        _write_linear_rows(layout, A.data, *self._scaled_jacobians(linear), rows)
         y, gradient = solution.y, solution.gradient
         width = self.user.form.width
         constraints = (A.T @ y)[:width]
@@ -461,3 +455,13 @@ class Subproblem:
         """Which fixed-pattern program: with virtual control or not, how many elastic rows, curved or not, with a
         hard trust region or not."""
         return (virtual, 0 if rows is None else rows.value.size, curvature is not None, math.isfinite(radius))
+
+
+def _write_linear_rows(layout: Layout, data: np.ndarray, A_hat: np.ndarray, B_hat: np.ndarray,
+                       rows: ElasticRows | None) -> None:
+    """Write the linearised dynamics ``-Â``, ``-B̂`` (shapes (N, n_x, n_x), (N, n_x, n_w)) and the elastic rows'
+    coefficients into ``data``, the values of a matrix of ``layout``'s ``A`` pattern."""
+    data[layout.A_pos] = -A_hat
+    data[layout.B_pos] = -B_hat
+    if rows is not None:
+        data[layout.E_pos] = rows.coefficients

@@ -129,7 +129,8 @@ def _runs(points: list[_Point], order: list[int], run_length: int) -> list[list[
 
 
 def _resampled_states(x: np.ndarray, N: int) -> np.ndarray:
-    """Node states ``x`` (M + 1, n_x) interpolated linearly in normalised time t / T onto N intervals."""
+    """Node values ``x`` (M + 1, k) interpolated linearly in normalised time t / T at the N + 1 nodes of N
+    intervals: shape (N + 1, k)."""
     old = np.linspace(0.0, 1.0, x.shape[0])
     new = np.linspace(0.0, 1.0, N + 1)
     return np.stack([np.interp(new, old, column) for column in x.T], axis=1).reshape(N + 1, x.shape[1])
@@ -142,12 +143,8 @@ def _resampled_controls(u: np.ndarray, N: int) -> np.ndarray:
     piecewise linear in t / T, differenced): the same controls for M = N, each repeated for N a multiple of
     M, the same impulse over the horizon for any N.
     """
-    M = u.shape[0]
-    integral = np.vstack([np.zeros((1, u.shape[1])), np.cumsum(u, axis=0) / M])
-    old = np.linspace(0.0, 1.0, M + 1)
-    new = np.linspace(0.0, 1.0, N + 1)
-    cumulative = np.stack([np.interp(new, old, column) for column in integral.T], axis=1)
-    return (np.diff(cumulative, axis=0) * N).reshape(N, u.shape[1])
+    integral = np.vstack([np.zeros((1, u.shape[1])), np.cumsum(u, axis=0) / u.shape[0]])  # at the M + 1 nodes
+    return np.diff(_resampled_states(integral, N), axis=0) * N
 
 
 def warm_start_guess(neighbour: Result, problem: Problem) -> dict[str, Any] | None:
