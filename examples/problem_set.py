@@ -201,7 +201,7 @@ def _reference(case: Case, substeps: int) -> tuple[references.ReferenceResult, s
         final_time=solution.final_time, parameters=solution.parameters), spec
 
 
-def run(case: Case, repeat: int, solver: str, auto_scale: bool = False) -> dict[str, Any]:
+def run(case: Case, repeat: int, solver: str, auto_scale: bool = False, engine: str = "auto") -> dict[str, Any]:
     """Solve one case with seqcvx and with CasADi + IPOPT, ``repeat`` times each, interleaved.
 
     Parameters
@@ -213,6 +213,8 @@ def run(case: Case, repeat: int, solver: str, auto_scale: bool = False) -> dict[
         seqcvx's convex back-end.
     auto_scale : bool
         seqcvx's ``auto_scale`` option.
+    engine : str
+        seqcvx's ``engine`` option.
 
     Returns
     -------
@@ -226,7 +228,7 @@ def run(case: Case, repeat: int, solver: str, auto_scale: bool = False) -> dict[
     seqcvx_walls, ipopt_walls = [], []
     for _ in range(repeat):
         start = time.perf_counter()
-        result = seqcvx.solve(_problem(case), solver=solver, auto_scale=auto_scale)
+        result = seqcvx.solve(_problem(case), solver=solver, auto_scale=auto_scale, engine=engine)
         seqcvx_walls.append(time.perf_counter() - start)
         # (IPOPT on seqcvx's final transcription: a solve that raised the substeps is compared on its own flow.)
         reference, spec = _reference(case, result.problem.substeps)
@@ -320,6 +322,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--solver", default="auto", help="seqcvx's convex back-end (default: auto, as seqcvx.solve)")
     parser.add_argument("--auto-scale", action="store_true",
                         help="solve with seqcvx's auto_scale=True (scales from the guess and the iterate)")
+    parser.add_argument("--engine", choices=("auto", "casadi", "numpy"), default="auto",
+                        help="seqcvx's evaluation engine (default: auto)")
     parser.add_argument("--out", type=Path, default=Path("out/problem_set"), help="output directory")
     args = parser.parse_args(argv)
     if args.repeat < 1:
@@ -329,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("no problem of the chosen parts is named by --only")
     rows = []
     for case in cases:
-        rows.append(run(case, args.repeat, args.solver, args.auto_scale))
+        rows.append(run(case, args.repeat, args.solver, args.auto_scale, args.engine))
         print(f"{case.name} ({case.part}) N={case.N}: {rows[-1]['status']} in {rows[-1]['iterations']} iterations, "
               f"{rows[-1]['difference']:+.1e} from IPOPT", flush=True)
     text = table(rows)

@@ -10,7 +10,7 @@ import importlib
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from .errors import ConstraintError, DynamicsError, ProblemDefinitionError, SolverUnavailableError
+    from .errors import ConstraintError, DynamicsError, ProblemDefinitionError, SolverUnavailableError, TracingError
     from .iteration.derivative_check import check_derivatives
     from .iteration.solve import solve
     from .models import brachistochrone, double_integrator, electric_car, seed_pulse, van_der_pol
@@ -25,7 +25,7 @@ __all__ = [
     "Problem", "solve", "simulate", "check_derivatives", "Result", "Status", "Iterate", "Simulation", "load_result",
     "sweep", "SweepTable", "SweepRow",
     "electric_car", "seed_pulse", "van_der_pol", "double_integrator", "brachistochrone",
-    "ProblemDefinitionError", "DynamicsError", "ConstraintError", "SolverUnavailableError",
+    "ProblemDefinitionError", "DynamicsError", "ConstraintError", "SolverUnavailableError", "TracingError",
 ]
 __version__ = "0.1.0"
 
@@ -38,7 +38,7 @@ _SOURCES = {
     "electric_car": ".models", "seed_pulse": ".models", "van_der_pol": ".models", "double_integrator": ".models",
     "brachistochrone": ".models",
     "ProblemDefinitionError": ".errors", "DynamicsError": ".errors", "ConstraintError": ".errors",
-    "SolverUnavailableError": ".errors",
+    "SolverUnavailableError": ".errors", "TracingError": ".errors",
 }
 
 

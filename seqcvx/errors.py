@@ -11,6 +11,7 @@ __all__ = [
     "ProblemDefinitionError",
     "DynamicsError",
     "NonFiniteError",
+    "TracingError",
     "ConstraintError",
     "SolverUnavailableError",
 ]
@@ -33,6 +34,14 @@ class NonFiniteError(DynamicsError):
 
     Where the guess or the re-simulation meets one it is raised; where a trial step's does, the step is
     rejected as far too long and a shorter one is tried.
+    """
+
+
+class TracingError(DynamicsError):
+    """The user's dynamics or path constraints did not return CasADi expressions when called on its symbols.
+
+    Raised by ``solve(..., engine="casadi")``; with ``engine="auto"`` the solve evaluates them with numpy
+    instead and says so in ``Result.message``.  The message names the function and what it raised.
     """
 
 

@@ -5,6 +5,9 @@ and two workers each running OpenBLAS on both cores of a 2-core machine oversubs
 1.3-1.6 times longer, as the sweeps' worker processes did: ``seqcvx.sweeps.executors.WORKER_THREADS``).  Each test
 module runs whole on one worker (``--dist loadscope``, pyproject.toml), so that its module-scoped fixtures and
 cached solves are computed once.
+
+The CasADi engine's generated C is not compiled during the tests (``SEQCVX_COMPILE=0``: the virtual machine
+evaluates the same functions to rounding); ``test_evaluation_engines.py`` compiles into a folder of its own.
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ from sweep_builds import CAR, DURATIONS
 from threadpoolctl import threadpool_limits
 
 from seqcvx.sweeps.sweep import sweep
+
+os.environ.setdefault("SEQCVX_COMPILE", "0")
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -338,7 +338,7 @@ def test_wrong_jacobians_stop_the_solve_before_it_iterates_naming_the_entry_and_
 @_WRONG_JACOBIANS_OVERFLOW
 def test_a_failure_from_wrong_jacobians_says_so():
     # (The feasibility restoration's wrong model neither reaches feasibility nor a stationary point: no INFEASIBLE.)
-    result = seqcvx.solve(_car_with(_sign_error), check_jacobians=False, max_iterations=40)
+    result = seqcvx.solve(_car_with(_sign_error), check_jacobians=False, max_iterations=40, engine="numpy")
     assert result.status is Status.MAX_ITERATIONS
     assert "the derivatives seqcvx uses are wrong, which alone can cause this: 'jacobians' disagrees with complex " \
            "step: A[1, 0]" in result.message
@@ -360,10 +360,17 @@ def test_a_convergence_with_wrong_jacobians_is_flagged_as_possibly_not_optimal()
     wrong = seqcvx.Problem(vdp.dynamics, vdp.x0, n_u=1, horizon=4.0, N=50, objective=vdp.objective,
                            constraints=vdp.constraints, u_bounds=vdp.u_bounds, jacobians=off_by_a_little)
     assert seqcvx.solve(wrong).status is Status.WRONG_JACOBIANS
-    result = seqcvx.solve(wrong, check_jacobians=False)
+    result = seqcvx.solve(wrong, check_jacobians=False, engine="numpy")  # the engine that uses them
     optimum = seqcvx.solve(vdp)
     assert result.status is Status.CONVERGED  # a feasible point, verified by the re-simulation ...
     assert result.cost > optimum.cost * (1 + 1e-3)  # ... but not the optimum
     assert "but the derivatives seqcvx uses are wrong, so the iterate may not be optimal: 'jacobians' disagrees " \
            "with complex step: A[1, 1]" in result.message
     assert "derivatives" not in optimum.message
+    # CasADi differentiates the traced dynamics and never calls the Jacobians given: the optimum, and the message
+    # says the Jacobians disagree without blaming the iterate on them.
+    traced = seqcvx.solve(wrong, check_jacobians=False, engine="casadi")
+    assert traced.status is Status.CONVERGED and traced.engine == "casadi"
+    assert traced.cost == pytest.approx(optimum.cost, rel=1e-9)
+    assert "but the solve did not use them (CasADi differentiated the traced dynamics): 'jacobians' disagrees " \
+           "with complex step: A[1, 1]" in traced.message

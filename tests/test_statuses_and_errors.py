@@ -30,7 +30,11 @@ def test_out_of_reach_targets_are_reported_infeasible(overrides, solver):
     # Out of reach on any grid: 100 m in 3 s is 33 m/s on average, nearly twice the top speed (17.8 m/s); at 1 A
     # the motor's force at the wheel, K_m K_r / r = 8.2 N, is a ninth of the rolling friction M g K_f = 74 N.
     # N = 30, not 100: OSQP, an ADMM method, takes 2-4 s on these programs at N = 30 and 5-30 s at N = 100.
-    result = seqcvx.solve(seqcvx.electric_car(30, **overrides), solver=solver, max_iterations=40)
+    # Issue 18's 40 iterations are for the default options; OSQP's ADMM answers, accurate to its tolerances only,
+    # take the iteration another path (the 1 A car: INFEASIBLE after 32 or 47 iterations as the flows' last bits
+    # differ between the evaluation engines), so it gets 60.
+    result = seqcvx.solve(seqcvx.electric_car(30, **overrides), solver=solver,
+                          max_iterations=60 if solver == "osqp" else 40)
     assert not result.success
     assert result.status is seqcvx.Status.INFEASIBLE
     # The residual virtual control is large (the restoration's stationary point spreads it over the intervals: a

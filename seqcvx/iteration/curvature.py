@@ -11,7 +11,9 @@ rows at node ``k`` and inside interval ``k``), block ``N`` over ``(x̂_N, ŵ_{N�
 the last node).  Each block's gradient is what the linearisation already computes
 (``Ŝ_kᵀ λ_k + Σ_r μ_r ∇c_r``); its Hessian is obtained by forward differences of that gradient,
 moving every node and every interval along the same scaled direction at once (the blocks are
-independent, so ``n_x + n_w`` linearisations, made in one batch, give all of them).  Each block is then made
+independent, so ``n_x + n_w`` linearisations, made in one batch, give all of them) or, where the evaluation
+engine has second derivatives (CasADi's, :mod:`seqcvx.evaluation.casadi_flow`) and every nonconvex row sits at a
+node, exactly by one evaluation of the Hessians of ``λ_kᵀ Φ̂_k`` and ``μᵀ g``.  Each block is then made
 positive semidefinite by clipping its negative eigenvalues, so the subproblem stays convex:
 ``½ Δẑ_bᵀ H_b Δẑ_b`` summed over the blocks is the sequential-quadratic-programming term that
 turns the linear convergence of the proximal iteration into a superlinear one.
@@ -28,7 +30,8 @@ from ..transcription.discretize import Discretization
 from ..transcription.flow_model import FlowModel
 from ..transcription.path import ElasticRows
 
-__all__ = ["Curvature", "block_gradients", "block_steps", "lagrangian_curvature", "FD_STEP"]
+__all__ = ["Curvature", "block_gradients", "block_steps", "lagrangian_curvature", "exact_lagrangian_curvature",
+           "exact_hessians_apply", "FD_STEP"]
 
 #: Forward-difference step of the curvature, in scaled units.
 FD_STEP = 1e-6
@@ -152,7 +155,74 @@ def lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, base: n
     for j in range(n_w):
         moved_w[n + j, :, j] += FD_STEP * model.w_scale[j]
     hessian = ((gradients(moved_x, moved_w) - base) / FD_STEP).transpose(1, 2, 0)  # column j: direction j
-    hessian = 0.5 * (hessian + hessian.transpose(0, 2, 1))
+    return _convex(0.5 * (hessian + hessian.transpose(0, 2, 1)), n)
+
+
+def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None) -> bool:
+    """Whether :func:`exact_lagrangian_curvature` can give the curvature: the engine has second derivatives and
+    every nonconvex row is a path constraint at a node (none between nodes).
+
+    Parameters
+    ----------
+    model : FlowModel
+        The dynamics on extended controls (its engine, sizes and problem).
+    rows : ElasticRows or None
+        The nonconvex rows' linearisation.
+
+    Returns
+    -------
+    bool
+    """
+    if not model.engine.exact_hessians:
+        return False
+    if rows is None:
+        return True
+    N, n_g = model.N, model.problem.n_g
+    return rows.value.size == (N + 1) * n_g and np.array_equal(rows.node, np.repeat(np.arange(N + 1), n_g)) \
+        and np.array_equal(rows.name, np.tile(np.arange(n_g), N + 1))
+
+
+def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, dynamics: np.ndarray,
+                               rows_multipliers: np.ndarray | None) -> Curvature | None:
+    """The convexified curvature of the Lagrangian about ``(x, w)`` from the engine's exact second derivatives.
+
+    Block ``k < N`` is the Hessian of ``λ_kᵀ Φ̂_k`` plus that of the path constraints at node ``k``, block ``N``
+    that of the path constraints at node ``N`` (see :func:`exact_hessians_apply` for when it applies).
+
+    Parameters
+    ----------
+    model : FlowModel
+        The problem's dynamics on extended controls, with an engine that has ``exact_hessians``.
+    x : ndarray, shape (N + 1, n_x)
+        The reference's node states (physical units).
+    w : ndarray, shape (N, n_w)
+        Its extended controls.
+    dynamics : ndarray, shape (N, n_x)
+        The multipliers ``λ`` of the scaled dynamics.
+    rows_multipliers : ndarray, shape ((N + 1) n_g,), or None
+        The multipliers ``μ`` of the path constraints at the nodes, node by node.
+
+    Returns
+    -------
+    Curvature or None
+        None where a second derivative is not finite (the dynamics not twice differentiable there: a norm at 0).
+    """
+    N, n, problem, engine = model.N, model.n_x, model.problem, model.engine
+    hessian = np.zeros((N + 1, n + model.n_w, n + model.n_w))
+    with np.errstate(all="ignore"):
+        hessian[:-1] = engine.dynamics_hessians(x[:-1], w, model.dt / model.substeps, dynamics / model.x_scale)
+        if rows_multipliers is not None and problem.n_g:
+            weights = rows_multipliers.reshape(N + 1, problem.n_g) / problem.path_scale  # μᵀ (g / σ)
+            hessian += engine.path_hessians(x, w[np.minimum(np.arange(N + 1), N - 1)], weights)
+    if not np.all(np.isfinite(hessian)):
+        return None
+    scale = np.concatenate([model.x_scale, model.w_scale])
+    return _convex(hessian * scale[None, :, None] * scale[None, None, :], n)
+
+
+def _convex(hessian: np.ndarray, n: int) -> Curvature:
+    """The symmetric blocks ``hessian`` (N + 1, n_b, n_b) with no curvature along the fixed x̂_0 and made positive
+    semidefinite by clipping each block's negative eigenvalues."""
     hessian[0, :n, :] = hessian[0, :, :n] = 0.0  # x̂_0 = x0 / x_scale is fixed: no curvature along it
     values, vectors = np.linalg.eigh(hessian)
     clipped = float(min(values.min(initial=0.0), 0.0))

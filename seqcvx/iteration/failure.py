@@ -102,7 +102,7 @@ def unmoved_controls(problem: Problem, guess: np.ndarray, u: np.ndarray) -> str:
 
 
 def derivative_finding(problem: Problem, report: DerivativeReport, x: np.ndarray, w: np.ndarray, t: np.ndarray,
-                       status: Status) -> str:
+                       status: Status, traced: bool = False) -> str:
     """What the derivative checks found, for the message; an empty string when the derivatives agree.
 
     Parameters
@@ -119,6 +119,10 @@ def derivative_finding(problem: Problem, report: DerivativeReport, x: np.ndarray
         Its node times [s].
     status : Status
         How the solve ended.
+    traced : bool
+        The flows' derivatives came from CasADi's differentiation of the traced dynamics: then neither the
+        ``jacobians`` given nor complex step of the dynamics were used, and a disagreement of theirs is reported
+        as such.
 
     Returns
     -------
@@ -130,6 +134,9 @@ def derivative_finding(problem: Problem, report: DerivativeReport, x: np.ndarray
                                  label="the last iterate")
     if report.ok:
         return ""
+    if traced and all(mismatch.function == "dynamics" for mismatch in report.mismatches):
+        return (f"; the dynamics' derivatives by the Jacobians given or by complex step disagree with independent "
+                f"ones, but the solve did not use them (CasADi differentiated the traced dynamics): {report.message}")
     if status in FAILURES:
         return f"; the derivatives seqcvx uses are wrong, which alone can cause this: {report.message}"
     return f"; but the derivatives seqcvx uses are wrong, so the iterate may not be optimal: {report.message}"

@@ -112,7 +112,8 @@ def conclusion(status: Status, reference: Reference, simulation: Simulation, *, 
         message += _weight_hint(history, settings.virtual_weight)
     hint = unmoved_controls(problem, guess, u) if status is Status.INFEASIBLE else ""
     message += f"; {hint}" if hint else ""
-    message += derivative_finding(problem, derivatives, reference.x, reference.w, t, status)
+    message += derivative_finding(problem, derivatives, reference.x, reference.w, t, status,
+                                  traced=model.engine.name == "casadi")
     return status, message
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..backends import SOLVED
 from ..errors import NonFiniteError, ProblemDefinitionError
+from ..evaluation.engine import ENGINES, EngineChoice
 from ..problem.problem import Problem
 from ..results.iteration_log import log_header, log_iterate, log_note, log_summary, verbose_output
 from ..results.result import Iterate, Result, Status
@@ -21,7 +22,13 @@ from ..transcription.flow_model import FlowModel
 from ..transcription.path import ConstraintPoints, constraint_names, linearise_constraints, worst_points
 from ..transcription.simulate import Simulation, check_problem, simulate
 from .convex_feasibility import contradiction
-from .curvature import Curvature, block_gradients, lagrangian_curvature
+from .curvature import (
+    Curvature,
+    block_gradients,
+    exact_hessians_apply,
+    exact_lagrangian_curvature,
+    lagrangian_curvature,
+)
 from .derivative_check import check_at_points, wrong_jacobians
 from .guess import initial_reference
 from .outcome import conclusion
@@ -121,6 +128,8 @@ class Settings:
         before it iterates (:attr:`~seqcvx.Status.WRONG_JACOBIANS`).
     auto_scale : bool
         Whether default scales are derived from the guess and the iterate (:mod:`seqcvx.iteration.scaling`).
+    engine : {"auto", "casadi", "numpy"}
+        What evaluates the flows and their derivatives (:func:`seqcvx.evaluation.engine.engine_for`).
     """
 
     max_iterations: int
@@ -137,6 +146,7 @@ class Settings:
     second_order: bool = True
     check_jacobians: bool = True
     auto_scale: bool = False
+    engine: EngineChoice = "auto"
 
     def __post_init__(self) -> None:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, int) \
@@ -165,6 +175,8 @@ class Settings:
             raise ProblemDefinitionError(f"'check_jacobians' must be True or False, got {self.check_jacobians!r}.")
         if not isinstance(self.auto_scale, bool):
             raise ProblemDefinitionError(f"'auto_scale' must be True or False, got {self.auto_scale!r}.")
+        if self.engine not in ENGINES:
+            raise ProblemDefinitionError(f"'engine' must be one of {ENGINES}, got {self.engine!r}.")
 
 
 @contextlib.contextmanager
@@ -196,6 +208,7 @@ def solve(
     second_order: bool = True,
     check_jacobians: bool = True,
     auto_scale: bool = False,
+    engine: EngineChoice = "auto",
     callback: Callable[[Iterate, np.ndarray, np.ndarray], None] | None = None,
     verbose: bool = False,
 ) -> Result:
@@ -313,6 +326,15 @@ def solve(
         helps problems whose unbounded states travel far from their scale of 1 (the hang glider's 1248 m:
         CONVERGED in 38 iterations instead of 100 without), but did not help the published set's development
         part as a whole, so it is not the default.
+    engine : {"auto", "casadi", "numpy"}
+        What evaluates the Runge-Kutta flows and their derivatives (:mod:`seqcvx.evaluation`).  ``"auto"`` (the
+        default): CasADi where the dynamics and path constraints trace into its expressions when called once on
+        symbols (the README's "Dynamics that trace"), else numpy, with a note in ``Result.message`` and the log;
+        ``"casadi"``: CasADi, a :class:`~seqcvx.TracingError` where they do not trace; ``"numpy"``: the
+        ``jacobians`` given or complex step at every stage.  CasADi differentiates the traced dynamics itself (the
+        dynamics' ``jacobians`` go unused; the path constraints' are used) and gives the curvature exact second
+        derivatives in one evaluation; its functions are compiled to C in the background where a C compiler is
+        found, and cached on disk (:mod:`seqcvx.evaluation.compiled`).  ``Result.engine`` says which ran.
     callback : callable or None
         Called after every iteration as ``callback(iterate, x, u)`` with the
         :class:`Iterate` record and the reference after the step (shapes
@@ -353,7 +375,7 @@ def solve(
                             trust_bounds=tuple(trust_bounds), derivatives=derivatives,
                             time_limit=math.inf if time_limit is None else time_limit,
                             second_order=bool(second_order), check_jacobians=check_jacobians,
-                            auto_scale=auto_scale)
+                            auto_scale=auto_scale, engine=engine)
         if callback is not None and not callable(callback):
             raise ProblemDefinitionError(f"'callback' must be callable as callback(iterate, x, u), got {callback!r}.")
         if problem.between_nodes and settings.derivatives != "variational":
@@ -374,7 +396,7 @@ class _Solve:
 
     def __post_init__(self) -> None:
         self.budget = TimeBudget(self.settings.time_limit)
-        self.model = FlowModel(self.problem)
+        self.model = self.flow_model(self.problem)
         self.points = ConstraintPoints(inner=self.problem.between_nodes)
         self.trust = TrustWeight(self.settings.trust_weight, self.settings.trust_bounds)
         self.radius = TrustRadius()
@@ -395,12 +417,16 @@ class _Solve:
         self.rescalings = 0  # re-derivations of the default scales (see rescale)
         self._not_finite: list[NonFiniteError] = []  # the errors of the trial points in a row that were not finite
 
+    def flow_model(self, problem: Problem) -> FlowModel:
+        """The dynamics of ``problem`` on extended controls, evaluated by the engine the settings choose."""
+        return FlowModel(problem, self.settings.engine)
+
     def run(self, initial_guess: Any) -> Result:
         """Iterate from ``initial_guess`` to a status, then re-simulate and report."""
         x, w, linear = initial_reference(self.problem, self.model, initial_guess)  # (validation errors carry no note)
         problem = guess_scales(self.problem, self.model, x, w) if self.settings.auto_scale else self.problem
         if problem is not self.problem:  # (the rollout's linearisation does not depend on the scales)
-            self.problem, self.model = problem, FlowModel(problem)
+            self.problem, self.model = problem, self.flow_model(problem)
         if self.settings.derivatives != "variational" or self.points.inner or self.budget.finite:
             linear = None  # the rollout's own is not the one the iteration uses (or, with a limit, it is timed anew)
         self._guess = w[:, : problem.n_u].copy()
@@ -463,7 +489,15 @@ class _Solve:
                 if self.contradicted(candidate):
                     return Status.INFEASIBLE_CONSTRAINTS, reference
                 if weight >= settings.trust_bounds[1]:
-                    return Status.SUBPROBLEM_FAILED, reference
+                    infeasible = max(_scaled_max(problem, reference.linear.defect), reference.violation) \
+                        > settings.feasibility_tol
+                    if self.restoring or not infeasible or len(self.restorations) >= MAX_RESTORATIONS:
+                        return Status.SUBPROBLEM_FAILED, reference
+                    # About an infeasible reference the penalties' program can defeat the convex solver at every
+                    # weight (the car in 7.4 s at N = 20: PIQP's iteration limit on 9 of 10 subproblems): the
+                    # restoration's program, which weighs the infeasibility alone, is another one.
+                    reference = self.begin_restoration(reference, iteration)
+                    continue
                 self.trust.tighten(10.0)
                 continue
             # Weights below the multipliers would make the penalty inexact and the predicted reduction
@@ -603,12 +637,16 @@ class _Solve:
             if not progressing and not self.restoring and _infeasibility_stalled(self._infeasibility, tolerance):
                 if len(self.restorations) >= MAX_RESTORATIONS:
                     return Status.INFEASIBLE, reference
-                # The first restoration starts from the guess: the stalled iterate has often wandered far from
-                # it into the basin of an infeasible stationary point (the planar quadrotor's, restored from
-                # iteration 25, stopped at a squared infeasibility of 0.11; from the guess it became feasible).
-                start = reference if self.restorations or self._guess_reference is None else self._guess_reference
-                reference = self.restore(start, restoring=True, iteration=iteration)
+                reference = self.begin_restoration(reference, iteration)
         return Status.MAX_ITERATIONS, reference
+
+    def begin_restoration(self, reference: Reference, iteration: int) -> Reference:
+        """Start a feasibility restoration after ``iteration``: the first from the guess, the stalled iterate having
+        often wandered far from it into the basin of an infeasible stationary point (the planar quadrotor's,
+        restored from iteration 25, stopped at a squared infeasibility of 0.11; from the guess it became
+        feasible), a later one from ``reference``."""
+        start = reference if self.restorations or self._guess_reference is None else self._guess_reference
+        return self.restore(start, restoring=True, iteration=iteration)
 
     @property
     def restoring(self) -> bool:
@@ -770,9 +808,11 @@ class _Solve:
 
     def curvature_time(self) -> float:
         """The time the curvature is expected to take [s]: its longest so far, at first one linearisation per
-        direction of the forward differences (see :func:`~seqcvx.iteration.curvature.lagrangian_curvature`)."""
+        direction of the forward differences (see :func:`~seqcvx.iteration.curvature.lagrangian_curvature`), or two
+        for the exact second derivatives."""
         linearisation = self.budget.expected("linearisation")
-        return self.budget.expected("curvature", (self.model.n_x + self.model.n_w) * linearisation)
+        directions = 2 if self.model.engine.exact_hessians else self.model.n_x + self.model.n_w
+        return self.budget.expected("curvature", directions * linearisation)
 
     def trial(self, solution: SubproblemSolution) -> Reference | None:
         """The reference at a trial point; None where the user's dynamics, Jacobians or path constraints are not
@@ -868,6 +908,10 @@ class _Solve:
             return None
         lam, mu = solution.dynamics_multipliers, solution.rows_multipliers
         model, problem, points = self.model, self.problem, self.points
+        if exact_hessians_apply(model, reference.rows):
+            exact = exact_lagrangian_curvature(model, reference.x, reference.w, lam, mu)
+            if exact is not None:
+                return exact  # (else the dynamics are not twice differentiable there, a norm at 0: differences)
 
         def gradients(xs: np.ndarray, ws: np.ndarray) -> np.ndarray:
             linears = discretize_many(model, xs, ws, derivatives=self.settings.derivatives, inner=points.inner)
@@ -932,7 +976,7 @@ class _Solve:
     def _adopt(self, problem: Problem) -> None:
         """Iterate on ``problem`` (the same problem with other scales or substeps) from now on."""
         self.problem = problem
-        self.model = FlowModel(problem)
+        self.model = self.flow_model(problem)
         self.subproblem = Subproblem(problem, self.model, solver=self.solver, virtual_weight=1.0)
         self._dense = None
 
@@ -981,6 +1025,9 @@ class _Solve:
             first, last = self.restorations[-1]
             message += (f"; a feasibility restoration (iterations {first + 1}-{last}) minimised the squared scaled "
                         f"infeasibility alone and stopped where it is stationary, at {reference.merit:.3g}")
+        if self.model.engine.note is not None:  # why the flows were evaluated with numpy, CasADi allowed
+            message += f"; {self.model.engine.note}"
+            log_note(self.model.engine.note)
         t = self.model.node_times(reference.w)
         u, p, _ = self.model.split(reference.w)
         result = Result(
@@ -989,7 +1036,7 @@ class _Solve:
             solve_time=self.budget.elapsed(), solver_time=float(sum(h.solver_time for h in history)),
             final_time=self.model.final_time(reference.w),
             parameters=np.zeros(0) if p is None else p[0].copy(),
-            problem=problem, defect=reference.linear.defect, kkt_residual=self._kkt,
+            problem=problem, defect=reference.linear.defect, kkt_residual=self._kkt, engine=self.model.engine.name,
         )
         log_summary(result)
         return result

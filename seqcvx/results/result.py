@@ -175,6 +175,9 @@ class Result:
         The scaled KKT residual of the transcribed problem at ``(x, u)`` (:attr:`Iterate.kkt` of the step that
         reached it; NaN for the initial guess or without dual variables).  ``CONVERGED`` needs it below
         ``kkt_tol``.
+    engine : str
+        What evaluated the flows and their derivatives: ``"casadi"`` or ``"numpy"`` (see ``solve``'s ``engine``;
+        where CasADi could not trace the problem, ``message`` says why).
     """
 
     t: np.ndarray
@@ -194,6 +197,7 @@ class Result:
     problem: Problem = field(repr=False)
     defect: np.ndarray = field(repr=False)
     kkt_residual: float = math.nan
+    engine: str = "numpy"
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:

@@ -86,6 +86,8 @@ def result_to_dict(result: Result) -> dict[str, Any]:
             Number of subproblems solved.
         ``solver`` : str
             The convex solver.
+        ``engine`` : str
+            What evaluated the flows and their derivatives (``"casadi"`` or ``"numpy"``).
         ``solve_time``, ``solver_time`` : number
             Wall time of the solve and the part of it inside the convex solver [s].
         ``history``
@@ -126,6 +128,7 @@ def result_to_dict(result: Result) -> dict[str, Any]:
         "message": result.message,
         "iterations": result.iterations,
         "solver": result.solver,
+        "engine": result.engine,
         "solve_time": result.solve_time,
         "solver_time": result.solver_time,
         "history": [dataclasses.asdict(record) for record in result.history],

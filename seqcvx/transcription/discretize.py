@@ -35,6 +35,7 @@ from typing import Any, Literal
 import numpy as np
 import scipy.linalg
 
+from ..evaluation.numpy_flow import NumpyEngine
 from .flow_model import FlowModel
 
 __all__ = ["Discretization", "DERIVATIVES", "discretize", "discretize_many", "flow", "partial_flow", "rollout",
@@ -144,44 +145,6 @@ def rollout(model: FlowModel, w: np.ndarray, *, substeps: int = 2) -> np.ndarray
     return x
 
 
-def _variational_flow(
-    model: FlowModel, x: np.ndarray, w: np.ndarray, h: float | np.ndarray, steps: int, inner: bool = False,
-) -> tuple[np.ndarray, ...]:
-    """``steps`` RK4 steps of length ``h`` (a number, or one per row, shape (K, 1)) and the exact
-    derivatives of the result with respect to the start state and the extended control; with
-    ``inner`` also the states and derivatives after each step but the last."""
-    K, n = x.shape
-    hs = h[:, :, None] if isinstance(h, np.ndarray) else h  # the step for the (K, n, .) sensitivities
-    # The sensitivities to the start state and to the extended control side by side, S = [S_x | S_w]: one
-    # matrix product per stage for both.
-    S = np.zeros((K, n, n + model.n_w))
-    S[:, :, :n] = np.eye(n)
-    states, Ss = [], []
-    for step in range(steps):
-        y, Y = x, S
-        ks, kSs = [], []
-        for a in (0.0, 0.5, 0.5, 1.0):
-            if ks:
-                y = x + a * h * ks[-1]
-                Y = S + a * hs * kSs[-1]
-            k, A, B = model.f_and_jac(y, w)
-            kS = A @ Y
-            kS[:, :, n:] += B
-            ks.append(k)
-            kSs.append(kS)
-        x = x + (h / 6.0) * (ks[0] + 2.0 * ks[1] + 2.0 * ks[2] + ks[3])
-        S = S + (hs / 6.0) * (kSs[0] + 2.0 * kSs[1] + 2.0 * kSs[2] + kSs[3])
-        if inner and step + 1 < steps:
-            states.append(x)
-            Ss.append(S)
-    Sx, Sw = S[:, :, :n].copy(), S[:, :, n:].copy()
-    if not inner:
-        return x, Sx, Sw
-    inner_S = np.stack(Ss) if Ss else np.zeros((0, K, n, n + model.n_w))
-    inner_x = np.stack(states) if states else np.zeros((0, K, n))
-    return x, Sx, Sw, (inner_x, inner_S[..., :n].copy(), inner_S[..., n:].copy())
-
-
 def _magnus_matrices(model: FlowModel, middle: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """ZOH matrices from the midpoint Jacobians by one batched augmented matrix exponential."""
     n, m = model.n_x, model.n_w
@@ -275,7 +238,7 @@ def _checked_discretization(model: FlowModel, x: np.ndarray, w: np.ndarray, deri
                             inner: bool) -> Discretization:
     """:func:`discretize` with the per-call checks of the user's code, which name what is wrong and where."""
     try:
-        end, A, B, *rest = _linearise(model, x[:-1], w, derivatives, inner)
+        end, A, B, *rest = _linearise(model, x[:-1], w, derivatives, inner, checked=True)
     except Exception as exc:
         exc.add_note(_failure_location(model, x, w, derivatives))
         raise
@@ -307,7 +270,12 @@ def partial_flow(model: FlowModel, x: np.ndarray, w: np.ndarray,
     d_state_dw : ndarray, shape (K, n_x, n_w)
     """
     h = (np.asarray(fractions, dtype=float) * (model.dt / model.substeps))[:, None]
-    return _variational_flow(model, x, w, h, model.substeps)
+    if not isinstance(model.engine, NumpyEngine):
+        with np.errstate(all="ignore"):
+            values = model.engine.variational_flow(model, x, w, h, model.substeps)
+        if all(np.all(np.isfinite(v)) for v in values):
+            return values
+    return NumpyEngine().variational_flow(model, x, w, h, model.substeps)  # with the checks that name a culprit
 
 
 class _Unchecked:
@@ -335,19 +303,21 @@ class _Unchecked:
 
 
 def _linearise(model: FlowModel, x: np.ndarray, w: np.ndarray, derivatives: Derivatives,
-               inner: bool = False) -> tuple[Any, ...]:
-    """End states and ZOH matrices of the intervals starting at the rows of ``x`` (K, n_x)."""
+               inner: bool = False, checked: bool = False) -> tuple[Any, ...]:
+    """End states and ZOH matrices of the intervals starting at the rows of ``x`` (K, n_x); ``checked``: by the
+    numpy engine, whose per-call checks of the user's code name what is wrong and where."""
     if derivatives == "magnus":
         end, middle = flow(model, x, w)
         return (end, *_magnus_matrices(model, middle, w))
-    return _variational_flow(model, x, w, model.dt / model.substeps, model.substeps, inner)
+    engine = NumpyEngine() if checked else model.engine
+    return engine.variational_flow(model, x, w, model.dt / model.substeps, model.substeps, inner)
 
 
 def _failure_location(model: FlowModel, x: np.ndarray, w: np.ndarray, derivatives: Derivatives) -> str:
     """Say on which interval the user's code raises, by linearising the intervals one at a time."""
     for k in range(model.N):
         try:
-            _linearise(model, x[k : k + 1], w[k : k + 1], derivatives)
+            _linearise(model, x[k : k + 1], w[k : k + 1], derivatives, checked=True)
         except Exception:
             return interval_note(model, k, x[k], w)
     return "seqcvx: raised on the whole batch of intervals, though on none of them alone"

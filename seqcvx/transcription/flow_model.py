@@ -22,6 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from ..evaluation.casadi_flow import CasadiEngine
+from ..evaluation.engine import EngineChoice, engine_for
+from ..evaluation.numpy_flow import NumpyEngine
 from ..problem.problem import Problem
 
 __all__ = ["FlowModel"]
@@ -34,6 +37,10 @@ class FlowModel:
     ----------
     problem : Problem
         The problem whose dynamics are integrated.
+    engine : {"numpy", "auto", "casadi"} or CasadiEngine or NumpyEngine
+        What evaluates the flows and their derivatives (:mod:`seqcvx.evaluation`); a choice is settled by
+        :func:`~seqcvx.evaluation.engine.engine_for` when the engine is first used (a problem is traced only
+        then, after its guess has been validated).
 
     Attributes
     ----------
@@ -56,8 +63,9 @@ class FlowModel:
         The problem's state names.
     """
 
-    def __init__(self, problem: Problem) -> None:
+    def __init__(self, problem: Problem, engine: EngineChoice | CasadiEngine | NumpyEngine = "numpy") -> None:
         self.problem = problem
+        self._engine = engine
         self.N, self.n_x, self.n_u, self.n_p = problem.N, problem.n_x, problem.n_u, problem.n_p
         self.free_time = problem.free_final_time
         self.n_q = self.n_p + int(self.free_time)
@@ -67,6 +75,19 @@ class FlowModel:
         self.x0, self.x_scale, self.state_names = problem.x0, problem.x_scale, problem.state_names
         self.w_scale = np.concatenate([problem.u_scale, problem.p_scale,
                                        [problem.final_time_scale] if self.free_time else []])
+
+    @property
+    def engine(self) -> CasadiEngine | NumpyEngine:
+        """What evaluates the flows and their derivatives (settled on first use).
+
+        Raises
+        ------
+        TracingError
+            For the choice ``"casadi"``, if the problem's functions do not trace.
+        """
+        if isinstance(self._engine, str):
+            self._engine = engine_for(self.problem, self._engine)
+        return self._engine
 
     def controls(self, u: np.ndarray, parameters: Any = None, final_time: float | None = None) -> np.ndarray:
         """The extended controls of every interval.

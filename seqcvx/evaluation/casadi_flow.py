@@ -1,0 +1,276 @@
+"""The CasADi evaluation engine: the Runge-Kutta flow, its exact derivatives and second derivatives, generated.
+
+The problem's dynamics, traced once into CasADi ``SX`` expressions (:mod:`seqcvx.evaluation.tracing`), give
+the flow of one interval — ``substeps`` classical Runge-Kutta steps of a symbolic length ``h`` under a
+constant extended control ``w = (u, p, T)``, the dilated dynamics ``T f`` for a free final time — as one
+expression of ``(x, w, h)``.  CasADi's algorithmic differentiation then gives what the iteration needs:
+
+- the flow's Jacobian with respect to ``(x, w)`` (forward mode), with the states after steps
+  ``1 .. substeps - 1`` and theirs for the constraints between nodes;
+- the Hessian of ``λᵀ Φ(x, w)`` for the Lagrangian's curvature, and of ``ηᵀ g(x, u, p)`` for the path
+  constraints', exact and in one evaluation (where differences of first derivatives need ``n_x + n_w``
+  more flows).
+
+Each function is mapped over the batch of intervals (``Function.map``) and evaluated by CasADi's virtual
+machine until its generated C, compiled in the background and cached on disk, is there
+(:mod:`seqcvx.evaluation.compiled`); the built functions are cached per problem.  The values agree with the
+numpy engine's to rounding.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from .compiled import CompiledFunction, expression_digest
+from .numpy_flow import NumpyEngine
+from .tracing import Traced, trace
+
+__all__ = ["CasadiEngine"]
+
+#: Built engines by what they depend on (the user's functions, the sizes, a free final time, the substeps).
+_CACHE: dict[tuple, CasadiEngine] = {}
+#: Engines kept at most (the oldest is dropped).
+CACHE_SIZE = 32
+
+
+class CasadiEngine:
+    """The flows of a problem and their first and second derivatives by CasADi (see the module docstring).
+
+    Use :meth:`for_problem`, which traces the problem once and caches the engine.
+
+    Parameters
+    ----------
+    traced : Traced
+        The problem's dynamics and path constraints as expressions.
+    free_time : bool
+        The extended control ends with the final time ``T`` and the flow integrates ``T f``.
+    substeps : int
+        Runge-Kutta steps per interval.
+
+    Attributes
+    ----------
+    name : str
+        ``"casadi"``.
+    exact_hessians : bool
+        True: :meth:`dynamics_hessians` and :meth:`path_hessians` are available.
+    note : str or None
+        None (the engine asked for runs).
+    """
+
+    name = "casadi"
+    exact_hessians = True
+    note = None
+
+    def __init__(self, traced: Traced, free_time: bool, substeps: int) -> None:
+        import casadi
+
+        self._casadi = casadi
+        self.n_x, self.n_u, self.n_p = traced.x.numel(), traced.u.numel(), traced.p.numel()
+        self.n_g = traced.g.numel()
+        self.n_w = self.n_u + self.n_p + int(free_time)
+        self.substeps = substeps
+        n_b = self.n_x + self.n_w
+        self._x = casadi.SX.sym("x", self.n_x)
+        self._w = casadi.SX.sym("w", self.n_w)
+        self._h = casadi.SX.sym("h")
+        self._z = casadi.vertcat(self._x, self._w)
+        u, p = self._w[: self.n_u], self._w[self.n_u : self.n_u + self.n_p]
+        physical = casadi.Function("f", [traced.x, traced.u, traced.p], [traced.f])
+        dilation = self._w[-1] if free_time else 1.0
+        self._f = casadi.Function("f_w", [self._x, self._w], [dilation * physical(self._x, u, p)])
+        constraints = casadi.Function("g", [traced.x, traced.u, traced.p], [traced.g])
+        self._g = constraints(self._x, u, p)
+        # What names the generated functions (and their compiled libraries): the traced expressions and the flow.
+        self._digest = expression_digest(physical, constraints, extra=f"{substeps} {free_time} {self.n_w}")
+        self._n_b = n_b
+        self._built: dict[str, CompiledFunction] = {}
+        self._numpy = NumpyEngine()
+        self._mapped: dict[tuple[str, int, str], Any] = {}
+
+    @classmethod
+    def for_problem(cls, problem: Any) -> CasadiEngine:
+        """The engine of ``problem``, traced and built once per dynamics, sizes and substeps.
+
+        Parameters
+        ----------
+        problem : Problem
+            The problem (its ``dynamics``, ``path_constraints``, sizes, ``free_final_time`` and ``substeps``).
+
+        Returns
+        -------
+        CasadiEngine
+
+        Raises
+        ------
+        TracingError
+            If the problem's functions do not trace (see :mod:`seqcvx.evaluation.tracing`).
+        """
+        key = (problem.dynamics, problem.path_constraints, problem.n_x, problem.n_u, problem.n_p, problem.n_g,
+               problem.free_final_time, problem.substeps)
+        engine = _CACHE.get(key)
+        if engine is None:
+            engine = cls(trace(problem), problem.free_final_time, problem.substeps)
+            if len(_CACHE) >= CACHE_SIZE:
+                _CACHE.pop(next(iter(_CACHE)))
+            _CACHE[key] = engine
+        return engine
+
+    # -- the expressions -----------------------------------------------------------------------
+
+    def _states(self) -> list[Any]:
+        """The states after each Runge-Kutta step of length ``h`` from ``x`` (the last is the flow)."""
+        x, w, h, f = self._x, self._w, self._h, self._f
+        states = []
+        for _ in range(self.substeps):
+            k1 = f(x, w)
+            k2 = f(x + 0.5 * h * k1, w)
+            k3 = f(x + 0.5 * h * k2, w)
+            k4 = f(x + h * k3, w)
+            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+            states.append(x)
+        return states
+
+    def function(self, name: str) -> CompiledFunction:
+        """The one-interval function ``name`` (``"flow"``, ``"flow_inner"``, ``"dynamics_hessian"``,
+        ``"path_hessian"``), built on first use and compiled in the background (:mod:`seqcvx.evaluation.compiled`).
+
+        Parameters
+        ----------
+        name : str
+            Which function.
+
+        Returns
+        -------
+        CompiledFunction
+        """
+        if name not in self._built:
+            self._built[name] = CompiledFunction(self._build(name))
+        return self._built[name]
+
+    def _build(self, name: str) -> Any:
+        casadi, z = self._casadi, self._z
+        inputs = [self._x, self._w, self._h]
+        unique = f"seqcvx_{name}_{self._digest}"
+        if name == "path_hessian":
+            eta = casadi.SX.sym("eta", self.n_g)
+            return casadi.Function(unique, [self._x, self._w, eta],
+                                   [casadi.hessian(casadi.dot(eta, self._g), z)[0]])
+        states = self._states()
+        end = states[-1]
+        if name == "flow":
+            return casadi.Function(unique, inputs, [end, casadi.jacobian(end, z)])
+        if name == "flow_inner":
+            inner = casadi.vertcat(*states[:-1]) if len(states) > 1 else casadi.SX(0, 1)
+            inner_states = casadi.horzcat(*states[:-1]) if len(states) > 1 else casadi.SX(self.n_x, 0)
+            return casadi.Function(unique, inputs, [end, casadi.jacobian(end, z), inner_states,
+                                                    casadi.jacobian(inner, z)])
+        if name == "dynamics_hessian":
+            lam = casadi.SX.sym("lam", self.n_x)
+            return casadi.Function(unique, [*inputs, lam], [casadi.hessian(casadi.dot(lam, end), z)[0]])
+        raise KeyError(f"no one-interval function {name!r}")
+
+    def _map(self, name: str, count: int) -> Callable[..., Any]:
+        """The function ``name`` mapped over ``count`` intervals (compiled, once its library is there)."""
+        function = self.function(name).current()
+        key = (name, count, function.name())
+        if key not in self._mapped:
+            self._mapped[key] = function.map(count)
+        return self._mapped[key]
+
+    # -- the evaluations -----------------------------------------------------------------------
+
+    def variational_flow(self, model: Any, x: np.ndarray, w: np.ndarray, h: float | np.ndarray, steps: int,
+                         inner: bool = False) -> tuple[np.ndarray, ...]:
+        """``steps`` RK4 steps of length ``h`` from each row, with the exact derivatives of the result.
+
+        The same as :meth:`seqcvx.evaluation.numpy_flow.NumpyEngine.variational_flow`, to rounding.
+
+        Parameters
+        ----------
+        model : FlowModel
+            The dynamics on extended controls, for a flow too large to compile, which numpy evaluates (the
+            engine holds the traced dynamics otherwise).
+        x : ndarray, shape (K, n_x)
+            Start states.
+        w : ndarray, shape (K, n_w)
+            Constant extended controls.
+        h : float or ndarray, shape (K, 1)
+            The step length, one for all rows or one per row.
+        steps : int
+            Runge-Kutta steps: the engine's ``substeps``.
+        inner : bool
+            Also return the states and derivatives after each step but the last.
+
+        Returns
+        -------
+        end : ndarray, shape (K, n_x)
+        d_end_dx : ndarray, shape (K, n_x, n_x)
+        d_end_dw : ndarray, shape (K, n_x, n_w)
+        inner : tuple of ndarray
+            Only with ``inner``: the states after steps ``1 .. steps - 1``, shape ``(steps - 1, K, n_x)``, and
+            their derivatives, shapes ``(steps - 1, K, n_x, n_x)`` and ``(steps - 1, K, n_x, n_w)``.
+        """
+        if steps != self.substeps:
+            raise ValueError(f"'steps' must be the engine's {self.substeps} substeps, got {steps}.")
+        function = self.function("flow_inner" if inner else "flow")
+        if not function.compiled and not function.compilable:
+            # Too large to compile, and the virtual machine loses to numpy's batches on such flows (a 40-state
+            # chain's: 208 ms against 93 ms at N = 60); the Hessians stay CasADi's (0.59 s against 3.8 s).
+            return self._numpy.variational_flow(model, x, w, h, steps, inner)
+        K, n, n_b = x.shape[0], self.n_x, self._n_b
+        step = np.asarray(h, dtype=float).reshape(1, -1)
+        outputs = self._map("flow_inner" if inner else "flow", K)(x.T, w.T, step)
+        end = np.asarray(outputs[0]).T
+        S = np.asarray(outputs[1]).reshape(n, K, n_b).transpose(1, 0, 2)
+        result = (end, S[:, :, :n], S[:, :, n:])
+        if not inner:
+            return result
+        s = self.substeps - 1
+        states = np.asarray(outputs[2]).reshape(n, K, s).transpose(2, 1, 0)
+        S_inner = np.asarray(outputs[3]).reshape(s, n, K, n_b).transpose(0, 2, 1, 3)
+        return (*result, (states, S_inner[..., :n], S_inner[..., n:]))
+
+    def dynamics_hessians(self, x: np.ndarray, w: np.ndarray, h: float, weights: np.ndarray) -> np.ndarray:
+        """The Hessians of ``weights_kᵀ Φ(x_k, w_k)`` with respect to ``(x_k, w_k)``, every interval at once.
+
+        Parameters
+        ----------
+        x : ndarray, shape (K, n_x)
+            Start states.
+        w : ndarray, shape (K, n_w)
+            Extended controls.
+        h : float
+            The Runge-Kutta step length (the interval over the substeps).
+        weights : ndarray, shape (K, n_x)
+            The weights of the flow's components (the multipliers of the physical dynamics).
+
+        Returns
+        -------
+        ndarray, shape (K, n_x + n_w, n_x + n_w)
+        """
+        K, n_b = x.shape[0], self._n_b
+        H = self._map("dynamics_hessian", K)(x.T, w.T, h, weights.T)
+        return np.asarray(H).reshape(n_b, K, n_b).transpose(1, 0, 2)
+
+    def path_hessians(self, x: np.ndarray, w: np.ndarray, weights: np.ndarray) -> np.ndarray:
+        """The Hessians of ``weights_kᵀ g(x_k, u_k, p)`` with respect to ``(x_k, w_k)``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (K, n_x)
+            States.
+        w : ndarray, shape (K, n_w)
+            Extended controls.
+        weights : ndarray, shape (K, n_g)
+            The weights of the path constraints (their multipliers over their scales).
+
+        Returns
+        -------
+        ndarray, shape (K, n_x + n_w, n_x + n_w)
+        """
+        K, n_b = x.shape[0], self._n_b
+        H = self._map("path_hessian", K)(x.T, w.T, weights.T)
+        return np.asarray(H).reshape(n_b, K, n_b).transpose(1, 0, 2)
