@@ -58,9 +58,8 @@ def chain(masses: int) -> seqcvx.Problem:
 def measure(masses: int, repeat: int) -> list[dict]:
     """Time seqcvx (both engines) and IPOPT on the chain of ``masses`` masses; one row each."""
     problem = chain(masses)
-    seqcvx.solve(problem, engine="casadi")  # builds the engine and compiles its C (waited for below)
-    for function in CasadiEngine.for_problem(problem)._built.values():
-        function.wait()
+    seqcvx.solve(problem, engine="casadi")  # builds the engine and compiles its C (waited for)
+    CasadiEngine.for_problem(problem).wait_compiled()
     spec = shooting_from(problem, lambda X, U, T, P: (HORIZON / N) * sum(U[0, k] ** 2 for k in range(N)),
                          terminal={j: 0.0 for j in range(problem.n_x)})
     best: dict[str, tuple[float, object]] = {}

@@ -29,6 +29,7 @@ import references  # noqa: E402
 
 import seqcvx  # noqa: E402
 from seqcvx.backends import clarabel_backend, osqp_backend, piqp_backend  # noqa: E402
+from seqcvx.evaluation.casadi_flow import CasadiEngine  # noqa: E402
 from seqcvx.iteration import curvature_terms, subproblem, user_program  # noqa: E402
 from seqcvx.iteration import solve as scvx  # noqa: E402
 from seqcvx.transcription import discretize  # noqa: E402
@@ -39,6 +40,7 @@ SECTIONS = (
     (clarabel_backend.ClarabelBackend, "solve", "convex solver", False),
     (osqp_backend.OSQPBackend, "solve", "convex solver", False),
     (discretize, "_linearise", "variational flows", False),
+    (scvx, "exact_lagrangian_curvature", "exact second derivatives", False),
     (curvature_terms.CurvatureTerms, "_convexify", "Riccati convexification", False),
     (subproblem.Subproblem, "program", "program update", False),
     (subproblem.Subproblem, "solve", "subproblem (the rest)", False),
@@ -91,7 +93,10 @@ class Profiler:
 
 def profile(kind: str, N: int, repeat: int) -> tuple[list[tuple[str, float]], float, int]:
     """Sections' milliseconds per solve (largest first), the mean wall time [ms] and the iterations."""
-    seqcvx.solve(references.make_problem(kind, N))  # warm-up: imports, caches
+    warm = references.make_problem(kind, N)
+    result = seqcvx.solve(warm)  # warm-up: imports, caches, the engine's compiled C (waited for)
+    if result.engine == "casadi":
+        CasadiEngine.for_problem(result.problem).wait_compiled()
     walls, iterations = [], 0
     with Profiler() as profiler:
         for _ in range(repeat):

@@ -114,3 +114,32 @@ def test_the_users_quadratic_is_placed_in_the_first_block_holding_both_columns()
     assert user_blocks(coupling, block_cols) is None
     empty = user_blocks(sp.coo_array((6, 6)), block_cols)
     assert all(part.size == 0 for part in empty)
+
+
+def test_the_generated_recursion_is_the_numpy_loops_to_rounding():
+    """The one-control recursion by CasADi (riccati_kernel) against the same recursion written with numpy, on
+    indefinite blocks where stages are lifted (mirrored) and others not."""
+    from seqcvx.iteration.convexify import RELATIVE_FLOOR
+    from seqcvx.iteration.riccati_kernel import riccati_kernel
+
+    rng = np.random.default_rng(7)
+    N, n_xi = 40, 3
+    n_b = n_xi + 1
+    G = rng.standard_normal((N, n_b, n_b))
+    G = G + G.transpose(0, 2, 1)
+    E = 0.4 * rng.standard_normal((N, n_xi, n_b))
+    floor, mirror = 1e-3, 0.5
+    P = np.zeros((n_xi, n_xi))
+    lifted, costs, lifts = np.empty_like(G), np.empty((N, n_xi, n_xi)), np.zeros(N)
+    for k in range(N - 1, -1, -1):
+        M = G[k] + E[k].T @ P @ E[k]
+        lowest, least = M[n_xi, n_xi], max(floor, RELATIVE_FLOOR * np.abs(M).max())
+        if lowest < least:
+            lifts[k] = max(least, -mirror * lowest) - lowest
+            M[n_xi, n_xi] += lifts[k]
+        P = M[:n_xi, :n_xi] - np.outer(M[:n_xi, n_xi], M[:n_xi, n_xi]) / M[n_xi, n_xi]
+        lifted[k], costs[k] = M, P
+    ours = riccati_kernel(n_xi, RELATIVE_FLOOR).recursion(G, E, floor, mirror)
+    assert 5 < np.count_nonzero(lifts) < N  # both branches taken
+    for theirs, mine in zip((lifted, costs, lifts), ours, strict=True):
+        assert np.max(np.abs(theirs - mine)) <= 1e-10 * (1.0 + np.max(np.abs(theirs)))

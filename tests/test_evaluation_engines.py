@@ -229,8 +229,8 @@ def test_compiled_functions_give_the_virtual_machines_values_and_a_second_proces
     # A damaged library is not loaded (the virtual machine evaluates) and says why.
     monkeypatch.setenv("SEQCVX_COMPILE", "0")
     hessian = engine._build("dynamics_hessian")
-    library_path(hessian).write_bytes(b"not a library")
-    damaged = CompiledFunction(hessian)
+    library_path(hessian.name()).write_bytes(b"not a library")
+    damaged = CompiledFunction(hessian.name(), lambda: hessian)
     assert not damaged.compiled and "could not load" in damaged.error
 
 

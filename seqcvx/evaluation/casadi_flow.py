@@ -30,10 +30,11 @@ from .tracing import Traced, trace
 
 __all__ = ["CasadiEngine"]
 
-#: Built engines by what they depend on (the user's functions, the sizes, a free final time, the substeps).
-_CACHE: dict[tuple, CasadiEngine] = {}
-#: Engines kept at most (the oldest is dropped).
-CACHE_SIZE = 32
+#: Built engines by what they depend on (the user's functions, the sizes, a free final time, the substeps), and by
+#: the digest of their expressions.
+_CACHE: dict[tuple | str, CasadiEngine] = {}
+#: Entries kept at most (the oldest is dropped).
+CACHE_SIZE = 64
 
 
 class CasadiEngine:
@@ -113,9 +114,12 @@ class CasadiEngine:
         engine = _CACHE.get(key)
         if engine is None:
             engine = cls(trace(problem), problem.free_final_time, problem.substeps)
-            if len(_CACHE) >= CACHE_SIZE:
-                _CACHE.pop(next(iter(_CACHE)))
-            _CACHE[key] = engine
+            # Another problem object with the same expressions (a builder's new closure) shares the functions built.
+            engine = _CACHE.get(engine._digest, engine)
+            for entry in (key, engine._digest):
+                if len(_CACHE) >= CACHE_SIZE:
+                    _CACHE.pop(next(iter(_CACHE)))
+                _CACHE[entry] = engine
         return engine
 
     # -- the expressions -----------------------------------------------------------------------
@@ -147,7 +151,7 @@ class CasadiEngine:
         CompiledFunction
         """
         if name not in self._built:
-            self._built[name] = CompiledFunction(self._build(name))
+            self._built[name] = CompiledFunction(f"seqcvx_{name}_{self._digest}", lambda: self._build(name))
         return self._built[name]
 
     def _build(self, name: str) -> Any:
@@ -171,6 +175,16 @@ class CasadiEngine:
             lam = casadi.SX.sym("lam", self.n_x)
             return casadi.Function(unique, [*inputs, lam], [casadi.hessian(casadi.dot(lam, end), z)[0]])
         raise KeyError(f"no one-interval function {name!r}")
+
+    def wait_compiled(self) -> bool:
+        """Wait for the compiling of the functions built so far to end (benchmarks time the compiled code).
+
+        Returns
+        -------
+        bool
+            Whether every one of them is now evaluated by its compiled library.
+        """
+        return all([function.wait() for function in self._built.values()])
 
     def _map(self, name: str, count: int) -> Callable[..., Any]:
         """The function ``name`` mapped over ``count`` intervals (compiled, once its library is there)."""

@@ -26,6 +26,7 @@ import subprocess
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -74,14 +75,14 @@ def compiler() -> str | None:
     return None
 
 
-def library_path(function: Any) -> Path:
-    """Where the compiled library of ``function`` lies in the cache: its name (unique to its expression), then a
-    hash of the CasADi version and the compiler's flags.
+def library_path(name: str) -> Path:
+    """Where the compiled library of the function ``name`` lies in the cache: its name (unique to its
+    expression), then a hash of the CasADi version and the compiler's flags.
 
     Parameters
     ----------
-    function : casadi.Function
-        The function compiled.
+    name : str
+        The function's name.
 
     Returns
     -------
@@ -90,7 +91,7 @@ def library_path(function: Any) -> Path:
     import casadi
 
     build = hashlib.sha256(" ".join((casadi.__version__, *FLAGS)).encode()).hexdigest()[:8]
-    return cache_folder() / f"{function.name()}_{build}.so"
+    return cache_folder() / f"{name}_{build}.so"
 
 
 def expression_digest(*functions: Any, extra: str = "") -> str:
@@ -115,39 +116,49 @@ def expression_digest(*functions: Any, extra: str = "") -> str:
 class CompiledFunction:
     """A CasADi function evaluated by its compiled library once that exists, by the virtual machine until then.
 
+    A library already in the cache is loaded without building the function's expression at all (a fresh process
+    solving a problem solved before skips CasADi's differentiation); otherwise the function is built, evaluated
+    by the virtual machine and compiled in the background.
+
     Parameters
     ----------
-    function : casadi.Function
-        The function (an ``SX`` function of one interval) whose name is unique to its expression (the library's
-        file is named after it, with the CasADi version and the compiler's flags).
+    name : str
+        The function's name, unique to its expression (the library's file is named after it, with the CasADi
+        version and the compiler's flags).
+    build : callable
+        ``build() -> casadi.Function``: the ``SX`` function of one interval named ``name``.
 
     Attributes
     ----------
     compiled : bool
         Whether :meth:`current` is the compiled library.
     compilable : bool
-        Whether it is small enough to compile (:data:`COMPILE_LIMIT`).
+        Whether it is small enough to compile (:data:`COMPILE_LIMIT`; True for a library found in the cache).
     error : str or None
         Why compiling failed (None when it did not, or has not finished).
     """
 
-    def __init__(self, function: Any) -> None:
+    def __init__(self, name: str, build: Callable[[], Any]) -> None:
         import casadi
 
         self._casadi = casadi
-        self._function = function
-        self._name = function.name()
-        self._path = library_path(function)
+        self._name = name
+        self._path = library_path(name)
+        self._build = build
+        self._function: Any = None
         self._loaded: Any = None
         self._thread: threading.Thread | None = None
         self.error: str | None = None
-        self.compilable = function.n_instructions() <= COMPILE_LIMIT
-        if not self._load() and self.compilable:
-            command = compiler()
-            if command is not None:
-                self._thread = threading.Thread(target=self._compile, args=(command,), daemon=True,
-                                                name=f"seqcvx-compile-{self._name}")
-                self._thread.start()
+        self.compilable = True
+        if self._load():
+            return
+        self._function = build()
+        self.compilable = self._function.n_instructions() <= COMPILE_LIMIT
+        command = compiler() if self.compilable else None
+        if command is not None:
+            self._thread = threading.Thread(target=self._compile, args=(command,), daemon=True,
+                                            name=f"seqcvx-compile-{self._name}")
+            self._thread.start()
 
     @property
     def compiled(self) -> bool:
@@ -166,6 +177,17 @@ class CompiledFunction:
             self._thread = None
             self._load()
         return self._function if self._loaded is None else self._loaded
+
+    def expression(self) -> Any:
+        """The function's ``SX`` form (built now if its library was loaded without it).
+
+        Returns
+        -------
+        casadi.Function
+        """
+        if self._function is None:
+            self._function = self._build()
+        return self._function
 
     def wait(self) -> bool:
         """Wait for a compiling in progress to end; True if the compiled function is then in use.
@@ -203,7 +225,7 @@ class CompiledFunction:
             with tempfile.TemporaryDirectory(dir=folder, prefix=".build-") as build:
                 source = f"{self._name}.c"
                 generator = self._casadi.CodeGenerator(source, {"with_header": False})
-                generator.add(self._function)
+                generator.add(self.expression())
                 generator.generate(build + os.sep)
                 library = Path(build) / self._path.name
                 lowered = [nice, "-n", "10"] if (nice := shutil.which("nice")) else []  # after the solve's own work

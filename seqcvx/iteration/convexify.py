@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .riccati_kernel import riccati_kernel
+
 __all__ = ["Convexified", "riccati_convexify", "RELATIVE_FLOOR", "GROWTH"]
 
 #: Smallest eigenvalue kept in a reduced Hessian, relative to its stage's largest entry.
@@ -180,22 +182,27 @@ def riccati_convexify(G: np.ndarray, A: np.ndarray, B: np.ndarray, n_u: int, flo
     Et = E.transpose(0, 2, 1).copy()
     P = cost_to_go[N]
     eye_u = np.eye(n_u)
-    with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, stage named
-        for k in range(N - 1, -1, -1):
-            M = blocks[k] + Et[k] @ P @ E[k]
-            if not n_u:
-                P = cost_to_go[k] = blocks[k] = M
-                continue
-            Muu, Mxu = M[n_xi:, n_xi:], M[:n_xi, n_xi:]
-            lowest = float(Muu[0, 0]) if n_u == 1 else np.linalg.eigvalsh(Muu)[0]
-            least = max(floor, RELATIVE_FLOOR * float(np.abs(M).max()))
-            if lowest < least:
-                least = max(least, -mirror * lowest)  # negative curvature: mirrored (mirror = 1), not merely lifted
-                Muu += (least - lowest) * eye_u
-                regularisation[k, n_xi:, n_xi:] = (least - lowest) * eye_u
-            P = cost_to_go[k] = M[:n_xi, :n_xi] - (Mxu @ (Mxu.T / Muu[0, 0]) if n_u == 1
-                                                   else Mxu @ np.linalg.solve(Muu, Mxu.T))
-            blocks[k] = M
+    if n_u == 1:  # the stage in closed form, generated and compiled (the same values to rounding)
+        with np.errstate(over="ignore", invalid="ignore"):
+            blocks[:N], cost_to_go[:N], lift = riccati_kernel(n_xi, RELATIVE_FLOOR).recursion(blocks[:N], E, floor,
+                                                                                             mirror)
+        regularisation[:N, n_xi, n_xi] = lift
+    else:
+        with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, stage named
+            for k in range(N - 1, -1, -1):
+                M = blocks[k] + Et[k] @ P @ E[k]
+                if not n_u:
+                    P = cost_to_go[k] = blocks[k] = M
+                    continue
+                Muu, Mxu = M[n_xi:, n_xi:], M[:n_xi, n_xi:]
+                lowest = np.linalg.eigvalsh(Muu)[0]
+                least = max(floor, RELATIVE_FLOOR * float(np.abs(M).max()))
+                if lowest < least:
+                    least = max(least, -mirror * lowest)  # negative curvature: mirrored (mirror = 1), not only lifted
+                    Muu += (least - lowest) * eye_u
+                    regularisation[k, n_xi:, n_xi:] = (least - lowest) * eye_u
+                P = cost_to_go[k] = M[:n_xi, :n_xi] - Mxu @ np.linalg.solve(Muu, Mxu.T)
+                blocks[k] = M
     # The cost-to-go moved into each block is taken out of it again (the recursion's own bookkeeping); the
     # recursion keeps its matrices symmetric up to rounding, the results are made exactly so.
     cost_to_go = 0.5 * (cost_to_go + cost_to_go.transpose(0, 2, 1))
