@@ -56,3 +56,17 @@ def test_the_squared_infeasibility_and_its_model():
     assert measure.merit(defect, rows) == pytest.approx(0.5 * (9 + 16 + 1) + 0.5 * 4)
     assert measure.model(defect, rows, np.array([1.0, 0.0])) == pytest.approx(0.5 * 26 + 0.5)
     assert measure.squared and not measure.update(None, True, rows, None, np.zeros(2))
+
+
+def test_a_convex_solver_failing_about_an_infeasible_reference_starts_a_restoration_not_a_failure():
+    """The car over 100 m in 7.4 s on 20 intervals (out of reach: its edge lies near 7.6 s there) drives PIQP to its
+    iteration limit about the optimality phase's infeasible reference at every trust weight; at the ceiling the
+    restoration's program takes over (before: SUBPROBLEM_FAILED after 27 iterations) and finds the infeasibility
+    stationary."""
+    result = seqcvx.solve(seqcvx.electric_car(20, duration=7.4), engine="casadi")
+    assert result.status is seqcvx.Status.INFEASIBLE, result.message
+    assert "a feasibility restoration (iterations" in result.message
+    failed = [record.iteration for record in result.history if record.subproblem_status == "max_iterations"]
+    first = int(result.message.split("a feasibility restoration (iterations ")[1].split("-")[0])
+    assert failed and max(failed) < first  # the failures came first, at the weight's ceiling, then the restoration
+    assert result.history[first - 2].trust_weight >= 1e6

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -47,14 +48,29 @@ class Curvature:
         The symmetric, possibly indefinite blocks, scaled units: block ``k < N`` over
         ``(x̂_k, ŵ_k)``, block ``N`` over ``(x̂_N, ŵ_{N−1})``.
     blocks : ndarray, shape (N + 1, n_x + n_w, n_x + n_w)
-        The same made positive semidefinite by clipping each block's negative eigenvalues.
+        The same made positive semidefinite by clipping each block's negative eigenvalues (computed on first
+        use: the Riccati convexification, where it applies, needs ``raw`` alone).
     clipped : float
         The most negative eigenvalue removed (0 when every block was already convex).
     """
 
     raw: np.ndarray
-    blocks: np.ndarray
-    clipped: float
+
+    @cached_property
+    def _clipping(self) -> tuple[np.ndarray, float]:
+        values, vectors = np.linalg.eigh(self.raw)
+        clipped = float(min(values.min(initial=0.0), 0.0))
+        return np.einsum("bij,bj,bkj->bik", vectors, np.clip(values, 0.0, None), vectors), clipped
+
+    @property
+    def blocks(self) -> np.ndarray:
+        """``raw`` with each block's negative eigenvalues clipped to 0."""
+        return self._clipping[0]
+
+    @property
+    def clipped(self) -> float:
+        """The most negative eigenvalue clipped (0 when every block was convex)."""
+        return self._clipping[1]
 
     def quadratic(self, dx: np.ndarray, dw: np.ndarray, blocks: np.ndarray | None = None) -> float:
         """``½ Σ_b Δẑ_bᵀ H_b Δẑ_b`` for a scaled step.
@@ -155,7 +171,7 @@ def lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, base: n
     for j in range(n_w):
         moved_w[n + j, :, j] += FD_STEP * model.w_scale[j]
     hessian = ((gradients(moved_x, moved_w) - base) / FD_STEP).transpose(1, 2, 0)  # column j: direction j
-    return _convex(0.5 * (hessian + hessian.transpose(0, 2, 1)), n)
+    return _fixed_start(0.5 * (hessian + hessian.transpose(0, 2, 1)), n)
 
 
 def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None) -> bool:
@@ -217,14 +233,11 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
     if not np.all(np.isfinite(hessian)):
         return None
     scale = np.concatenate([model.x_scale, model.w_scale])
-    return _convex(hessian * scale[None, :, None] * scale[None, None, :], n)
+    return _fixed_start(hessian * scale[None, :, None] * scale[None, None, :], n)
 
 
-def _convex(hessian: np.ndarray, n: int) -> Curvature:
-    """The symmetric blocks ``hessian`` (N + 1, n_b, n_b) with no curvature along the fixed x̂_0 and made positive
-    semidefinite by clipping each block's negative eigenvalues."""
+def _fixed_start(hessian: np.ndarray, n: int) -> Curvature:
+    """The symmetric blocks ``hessian`` (N + 1, n_b, n_b) with no curvature along the fixed x̂_0 (made positive
+    semidefinite by :attr:`Curvature.blocks` where needed)."""
     hessian[0, :n, :] = hessian[0, :, :n] = 0.0  # x̂_0 = x0 / x_scale is fixed: no curvature along it
-    values, vectors = np.linalg.eigh(hessian)
-    clipped = float(min(values.min(initial=0.0), 0.0))
-    convex = np.einsum("bij,bj,bkj->bik", vectors, np.clip(values, 0.0, None), vectors)
-    return Curvature(raw=hessian, blocks=convex, clipped=clipped)
+    return Curvature(raw=hessian)

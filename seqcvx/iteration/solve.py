@@ -305,8 +305,9 @@ def solve(
         integrating the intervals one by one, say).
     second_order : bool
         Give the subproblem the curvature of the Lagrangian (the multipliers of the last
-        subproblem times the second derivatives of the flow and of the path constraints, by
-        forward differences of their first derivatives; see :mod:`seqcvx.iteration.curvature`), made convex
+        subproblem times the second derivatives of the flow and of the path constraints: CasADi's exact ones
+        with ``engine`` CasADi where every nonconvex row sits at a node, else forward differences of their first
+        derivatives; see :mod:`seqcvx.iteration.curvature`), made convex
         by the Riccati recursion of :mod:`seqcvx.iteration.convexify`, exact on the linearised dynamics where
         the reduced Hessians are positive definite, negative curvature mirrored elsewhere (less
         after steps accepted at the trust weight's lower bound): a sequential-quadratic-programming
