@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 
 import cvxpy as cp
 import numpy as np
@@ -232,6 +233,24 @@ def test_compiled_functions_give_the_virtual_machines_values_and_a_second_proces
     library_path(hessian.name()).write_bytes(b"not a library")
     damaged = CompiledFunction(hessian.name(), lambda: hessian)
     assert not damaged.compiled and "could not load" in damaged.error
+
+
+def test_a_process_that_ends_before_its_compiler_still_leaves_the_library(tmp_path):
+    """A short script's first solve ends before gcc does: the compiler's own session finishes the library."""
+    code = ("from seqcvx.models import particle_steering; from seqcvx.evaluation.casadi_flow import CasadiEngine; "
+            "f = CasadiEngine.for_problem(particle_steering(6)).function('flow'); print(f.compiled)")
+    env = {**os.environ, "SEQCVX_COMPILE": "1", "SEQCVX_CACHE_DIR": str(tmp_path)}
+    started = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    assert started.stdout.strip() == "False"  # it exited with the compiling under way
+    deadline = time.time() + 120
+    while not list(tmp_path.glob("seqcvx_flow_*.so")) and time.time() < deadline:
+        time.sleep(0.2)
+    assert len(list(tmp_path.glob("seqcvx_flow_*.so"))) == 1
+    while list(tmp_path.glob("*.lock")) and time.time() < deadline:  # the shell removes the lock last
+        time.sleep(0.1)
+    assert not list(tmp_path.glob("*.lock")) and not list(tmp_path.glob(".build-*"))
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    assert loaded.stdout.strip() == "True"
 
 
 def test_no_compiler_leaves_the_virtual_machine(tmp_path, monkeypatch):
