@@ -19,7 +19,12 @@ from seqcvx.evaluation.casadi_flow import CasadiEngine
 from seqcvx.evaluation.compiled import CompiledFunction, library_path
 from seqcvx.evaluation.numpy_flow import NumpyEngine
 from seqcvx.evaluation.tracing import trace
-from seqcvx.iteration.curvature import block_gradients, exact_lagrangian_curvature, lagrangian_curvature
+from seqcvx.iteration.curvature import (
+    block_gradients,
+    exact_hessians_apply,
+    exact_lagrangian_curvature,
+    lagrangian_curvature,
+)
 from seqcvx.iteration.guess import initial_reference
 from seqcvx.models import particle_steering, robot_arm, rocket_landing, unicycle_keep_out
 from seqcvx.transcription.discretize import _Unchecked, discretize, discretize_many
@@ -35,6 +40,13 @@ BUILDERS = {
     "particle_steering": lambda: particle_steering(20),
     "unicycle_keep_out": lambda: unicycle_keep_out(20),
     "rocket_landing": lambda: rocket_landing(20),
+}
+
+
+#: Problems with rows between the nodes: the car's current bound and the unicycle's keep-out zones there.
+BETWEEN = {
+    "car_between_nodes": lambda: seqcvx.electric_car(12, between_nodes=True),
+    "unicycle_between_nodes": lambda: unicycle_keep_out(12, between_nodes=True),
 }
 
 
@@ -118,32 +130,46 @@ def test_the_exact_hessians_are_central_differences_of_the_exact_jacobians(name)
         assert np.max(np.abs(G - path_differences)) < 1e-5 * (1.0 + np.max(np.abs(G)))
 
 
-@pytest.mark.parametrize("name", ["robot_arm", "unicycle_keep_out", "particle_steering"])
-def test_the_exact_curvature_is_the_difference_curvature_to_its_truncation(name):
+#: Where the rows sit: the nodes only, and with the states inside the intervals and extra points.
+INSIDE = ConstraintPoints(inner=True)
+EXTRA = INSIDE.with_extra(np.array([2, 5, 5]), np.array([0.3, 0.77, 0.41]))
+
+
+@pytest.mark.parametrize("name, points", [
+    ("robot_arm", ConstraintPoints()), ("unicycle_keep_out", ConstraintPoints()),
+    ("particle_steering", ConstraintPoints()),
+    ("car_between_nodes", INSIDE), ("car_between_nodes", EXTRA), ("unicycle_between_nodes", EXTRA),
+])
+def test_the_exact_curvature_is_the_difference_curvature_to_its_truncation(name, points):
     """The whole convexified curvature, blocks and scales included, from the exact Hessians and from the forward
-    differences the numpy engine uses: the same to the differences' O(FD_STEP) error."""
-    problem = BUILDERS[name]()
+    differences the numpy engine uses: the same to the differences' O(FD_STEP) error, with rows at the nodes,
+    inside the intervals (state bounds and path constraints at the Runge-Kutta steps) and at extra points."""
+    problem = BETWEEN.get(name, BUILDERS.get(name))()
     model = FlowModel(problem, "casadi")
     x, w, _ = initial_reference(problem, model, None)  # the default guess's rollout: a point the iteration meets
-    points = ConstraintPoints()
-    linear = discretize(model, x, w)
+    linear = discretize(model, x, w, inner=points.inner)
     rows = linearise_constraints(problem, model, x, w, linear, points)
+    assert exact_hessians_apply(model, rows, points)
     rng = np.random.default_rng(5)
     lam = rng.standard_normal((problem.N, problem.n_x))
     mu = None if rows is None else np.abs(rng.standard_normal(rows.value.size))
 
     def gradients(xs, ws):
-        linears = discretize_many(model, xs, ws)
+        linears = discretize_many(model, xs, ws, inner=points.inner)
         return np.stack([block_gradients(model, lin, linearise_constraints(problem, model, a, b, lin, points), lam, mu)
                          for a, b, lin in zip(xs, ws, linears, strict=True)])
 
     base = block_gradients(model, linear, rows, lam, mu)
     differences = lagrangian_curvature(model, x, w, base, gradients)
-    exact = exact_lagrangian_curvature(model, x, w, lam, mu)
+    exact = exact_lagrangian_curvature(model, x, w, lam, mu, points)
     size = np.max(np.abs(exact.raw))
     assert size > 1e-3  # something to compare
     assert np.max(np.abs(exact.raw - differences.raw)) < 1e-4 * (1.0 + size)
     assert np.max(np.abs(exact.blocks - differences.blocks)) < 1e-4 * (1.0 + size)
+    if points.inner:  # the rows inside the intervals matter: without them the blocks differ
+        nodes_only = exact_lagrangian_curvature(model, x, w, lam, None if mu is None else mu * (np.arange(mu.size)
+                                                < (problem.N + 1) * problem.n_g), points)
+        assert np.max(np.abs(nodes_only.raw - differences.raw)) > 1e-3 * (1.0 + size)
 
 
 #: Problems both engines solve: the same cost to 1e-9, CasADi's exact curvature in at most one more iteration.

@@ -139,7 +139,8 @@ class CasadiEngine:
 
     def function(self, name: str) -> CompiledFunction:
         """The one-interval function ``name`` (``"flow"``, ``"flow_inner"``, ``"dynamics_hessian"``,
-        ``"path_hessian"``), built on first use and compiled in the background (:mod:`seqcvx.evaluation.compiled`).
+        ``"interval_hessian"``, ``"point_hessian"``, ``"path_hessian"``), built on first use and compiled in the
+        background (:mod:`seqcvx.evaluation.compiled`).
 
         Parameters
         ----------
@@ -174,6 +175,19 @@ class CasadiEngine:
         if name == "dynamics_hessian":
             lam = casadi.SX.sym("lam", self.n_x)
             return casadi.Function(unique, [*inputs, lam], [casadi.hessian(casadi.dot(lam, end), z)[0]])
+        constraints = casadi.Function("g_at", [self._x, self._w], [self._g])
+        if name == "interval_hessian":  # the flow and the rows at the states inside the interval
+            inside = len(states) - 1
+            lam = casadi.SX.sym("lam", self.n_x)
+            nu, eta = casadi.SX.sym("nu", self.n_x, inside), casadi.SX.sym("eta", self.n_g, inside)
+            lagrangian = casadi.dot(lam, end)
+            for j in range(inside):
+                lagrangian += casadi.dot(nu[:, j], states[j]) + casadi.dot(eta[:, j], constraints(states[j], self._w))
+            return casadi.Function(unique, [*inputs, lam, nu, eta], [casadi.hessian(lagrangian, z)[0]])
+        if name == "point_hessian":  # the rows at the end of a partial flow (h: its step)
+            nu, eta = casadi.SX.sym("nu", self.n_x), casadi.SX.sym("eta", self.n_g)
+            lagrangian = casadi.dot(nu, end) + casadi.dot(eta, constraints(end, self._w))
+            return casadi.Function(unique, [*inputs, nu, eta], [casadi.hessian(lagrangian, z)[0]])
         raise KeyError(f"no one-interval function {name!r}")
 
     def wait_compiled(self) -> bool:
@@ -268,6 +282,62 @@ class CasadiEngine:
         K, n_b = x.shape[0], self._n_b
         H = self._map("dynamics_hessian", K)(x.T, w.T, h, weights.T)
         return np.asarray(H).reshape(n_b, K, n_b).transpose(1, 0, 2)
+
+    def interval_hessians(self, x: np.ndarray, w: np.ndarray, h: float, weights: np.ndarray, states: np.ndarray,
+                          constraints: np.ndarray) -> np.ndarray:
+        """The Hessians of ``weights_kᵀ Φ(x_k, w_k) + Σ_j (states_kjᵀ X_j + constraints_kjᵀ g(X_j, u_k, p))``, ``X_j``
+        the state after Runge-Kutta step ``j`` (``1 .. substeps - 1``) inside interval ``k``.
+
+        Parameters
+        ----------
+        x : ndarray, shape (K, n_x)
+            Start states.
+        w : ndarray, shape (K, n_w)
+            Extended controls.
+        h : float
+            The Runge-Kutta step length.
+        weights : ndarray, shape (K, n_x)
+            The weights of the flow's components.
+        states : ndarray, shape (K, substeps - 1, n_x)
+            The weights of the inner states' components (the state bounds' multipliers over their scales).
+        constraints : ndarray, shape (K, substeps - 1, n_g)
+            The weights of the path constraints at the inner states.
+
+        Returns
+        -------
+        ndarray, shape (K, n_x + n_w, n_x + n_w)
+        """
+        K, n_b, inside = x.shape[0], self._n_b, self.substeps - 1
+        nu = states.transpose(2, 0, 1).reshape(self.n_x, K * inside)
+        eta = constraints.transpose(2, 0, 1).reshape(self.n_g, K * inside)
+        H = self._map("interval_hessian", K)(x.T, w.T, h, weights.T, nu, eta)
+        return np.asarray(H).reshape(n_b, K, n_b).transpose(1, 0, 2)
+
+    def point_hessians(self, x: np.ndarray, w: np.ndarray, h: np.ndarray, states: np.ndarray,
+                       constraints: np.ndarray) -> np.ndarray:
+        """The Hessians of ``states_eᵀ X_e + constraints_eᵀ g(X_e, u, p)``, ``X_e`` the state ``substeps`` steps of
+        length ``h_e`` from ``x_e`` (a point a fraction of an interval in).
+
+        Parameters
+        ----------
+        x : ndarray, shape (E, n_x)
+            The intervals' start states.
+        w : ndarray, shape (E, n_w)
+            Their extended controls.
+        h : ndarray, shape (E,)
+            Each point's step length.
+        states : ndarray, shape (E, n_x)
+            The weights of the points' state components.
+        constraints : ndarray, shape (E, n_g)
+            The weights of the path constraints there.
+
+        Returns
+        -------
+        ndarray, shape (E, n_x + n_w, n_x + n_w)
+        """
+        E, n_b = x.shape[0], self._n_b
+        H = self._map("point_hessian", E)(x.T, w.T, np.asarray(h, float).reshape(1, -1), states.T, constraints.T)
+        return np.asarray(H).reshape(n_b, E, n_b).transpose(1, 0, 2)
 
     def path_hessians(self, x: np.ndarray, w: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """The Hessians of ``weights_kᵀ g(x_k, u_k, p)`` with respect to ``(x_k, w_k)``.

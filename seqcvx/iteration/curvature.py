@@ -12,8 +12,9 @@ the last node).  Each block's gradient is what the linearisation already compute
 (``Ŝ_kᵀ λ_k + Σ_r μ_r ∇c_r``); its Hessian is obtained by forward differences of that gradient,
 moving every node and every interval along the same scaled direction at once (the blocks are
 independent, so ``n_x + n_w`` linearisations, made in one batch, give all of them) or, where the evaluation
-engine has second derivatives (CasADi's, :mod:`seqcvx.evaluation.casadi_flow`) and every nonconvex row sits at a
-node, exactly by one evaluation of the Hessians of ``λ_kᵀ Φ̂_k`` and ``μᵀ g``.  Each block is then made
+engine has second derivatives (CasADi's, :mod:`seqcvx.evaluation.casadi_flow`), exactly by one evaluation of
+the Hessians of ``λ_kᵀ Φ̂_k`` and of the rows' ``μᵀ c`` (at the nodes, at the Runge-Kutta steps inside the
+intervals and at the extra points).  Each block is then made
 positive semidefinite by clipping its negative eigenvalues, so the subproblem stays convex:
 ``½ Δẑ_bᵀ H_b Δẑ_b`` summed over the blocks is the sequential-quadratic-programming term that
 turns the linear convergence of the proximal iteration into a superlinear one.
@@ -29,7 +30,7 @@ import numpy as np
 
 from ..transcription.discretize import Discretization
 from ..transcription.flow_model import FlowModel
-from ..transcription.path import ElasticRows
+from ..transcription.path import ConstraintPoints, ElasticRows, bounded_states
 
 __all__ = ["Curvature", "block_gradients", "block_steps", "lagrangian_curvature", "exact_lagrangian_curvature",
            "exact_hessians_apply", "FD_STEP"]
@@ -174,9 +175,20 @@ def lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, base: n
     return _fixed_start(0.5 * (hessian + hessian.transpose(0, 2, 1)), n)
 
 
-def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None) -> bool:
-    """Whether :func:`exact_lagrangian_curvature` can give the curvature: the engine has second derivatives and
-    every nonconvex row is a path constraint at a node (none between nodes).
+def _row_counts(model: FlowModel, points: ConstraintPoints) -> tuple[int, int, int, int]:
+    """The rows :func:`~seqcvx.transcription.path.linearise_constraints` lays out, in its order: those at the nodes
+    (node by node, the path constraints), those at the states inside the intervals (point by point, step ``j``
+    of interval ``k`` the point ``j N + k``: the state bounds' rows, then the path constraints'), those at the extra
+    points (the same way); and the number of state bounds."""
+    problem, N = model.problem, model.N
+    n_g, n_bounds = problem.n_g, len(bounded_states(problem)[0])
+    inside = (model.substeps - 1) * N if points.inner else 0
+    return (N + 1) * n_g, inside * (n_bounds + n_g), points.extra_interval.size * (n_bounds + n_g), n_bounds
+
+
+def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None, points: ConstraintPoints) -> bool:
+    """Whether :func:`exact_lagrangian_curvature` can give the curvature: the engine has second derivatives and the
+    rows are laid out as :func:`~seqcvx.transcription.path.linearise_constraints` lays them.
 
     Parameters
     ----------
@@ -184,6 +196,8 @@ def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None) -> bool:
         The dynamics on extended controls (its engine, sizes and problem).
     rows : ElasticRows or None
         The nonconvex rows' linearisation.
+    points : ConstraintPoints
+        Where the rows are imposed besides the nodes.
 
     Returns
     -------
@@ -194,16 +208,32 @@ def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None) -> bool:
     if rows is None:
         return True
     N, n_g = model.N, model.problem.n_g
-    return rows.value.size == (N + 1) * n_g and np.array_equal(rows.node, np.repeat(np.arange(N + 1), n_g)) \
-        and np.array_equal(rows.name, np.tile(np.arange(n_g), N + 1))
+    nodes, inside, extra, _ = _row_counts(model, points)
+    return rows.value.size == nodes + inside + extra \
+        and np.array_equal(rows.node[:nodes], np.repeat(np.arange(N + 1), n_g)) \
+        and np.array_equal(rows.name[:nodes], np.tile(np.arange(n_g), N + 1))
+
+
+def _point_weights(model: FlowModel, multipliers: np.ndarray, count: int, n_bounds: int) -> tuple[np.ndarray, ...]:
+    """The weights of ``count`` points' states (their bounds' multipliers times ``sign / scale``) and path
+    constraints (multipliers over the scales) from the multipliers of their rows, bounds' first."""
+    problem = model.problem
+    states, signs, _ = bounded_states(problem)
+    bounds = multipliers[: count * n_bounds].reshape(count, n_bounds)
+    weights = np.zeros((count, model.n_x))
+    np.add.at(weights.T, states, (bounds * (signs / model.x_scale[states])).T)
+    path = multipliers[count * n_bounds :].reshape(count, problem.n_g) / problem.path_scale
+    return weights, path
 
 
 def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, dynamics: np.ndarray,
-                               rows_multipliers: np.ndarray | None) -> Curvature | None:
+                               rows_multipliers: np.ndarray | None,
+                               points: ConstraintPoints | None = None) -> Curvature | None:
     """The convexified curvature of the Lagrangian about ``(x, w)`` from the engine's exact second derivatives.
 
-    Block ``k < N`` is the Hessian of ``λ_kᵀ Φ̂_k`` plus that of the path constraints at node ``k``, block ``N``
-    that of the path constraints at node ``N`` (see :func:`exact_hessians_apply` for when it applies).
+    Block ``k < N`` is the Hessian of ``λ_kᵀ Φ̂_k`` plus those of the rows at node ``k`` and inside interval ``k``
+    (at its Runge-Kutta steps and its extra points), block ``N`` that of the rows at node ``N`` (see
+    :func:`exact_hessians_apply` for when it applies).
 
     Parameters
     ----------
@@ -215,21 +245,38 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
         Its extended controls.
     dynamics : ndarray, shape (N, n_x)
         The multipliers ``λ`` of the scaled dynamics.
-    rows_multipliers : ndarray, shape ((N + 1) n_g,), or None
-        The multipliers ``μ`` of the path constraints at the nodes, node by node.
+    rows_multipliers : ndarray, shape (R,), or None
+        The multipliers ``μ`` of the rows, in their order.
+    points : ConstraintPoints, optional
+        Where the rows are imposed besides the nodes (none by default).
 
     Returns
     -------
     Curvature or None
         None where a second derivative is not finite (the dynamics not twice differentiable there: a norm at 0).
     """
+    points = ConstraintPoints() if points is None else points
     N, n, problem, engine = model.N, model.n_x, model.problem, model.engine
+    h = model.dt / model.substeps
     hessian = np.zeros((N + 1, n + model.n_w, n + model.n_w))
+    nodes, inside, extra, n_bounds = _row_counts(model, points)
+    mu = np.zeros(nodes + inside + extra) if rows_multipliers is None else rows_multipliers
     with np.errstate(all="ignore"):
-        hessian[:-1] = engine.dynamics_hessians(x[:-1], w, model.dt / model.substeps, dynamics / model.x_scale)
-        if rows_multipliers is not None and problem.n_g:
-            weights = rows_multipliers.reshape(N + 1, problem.n_g) / problem.path_scale  # μᵀ (g / σ)
+        if inside:
+            steps = model.substeps - 1
+            weights, path = _point_weights(model, mu[nodes : nodes + inside], steps * N, n_bounds)
+            hessian[:-1] = engine.interval_hessians(
+                x[:-1], w, h, dynamics / model.x_scale, weights.reshape(steps, N, n).transpose(1, 0, 2),
+                path.reshape(steps, N, problem.n_g).transpose(1, 0, 2))
+        else:
+            hessian[:-1] = engine.dynamics_hessians(x[:-1], w, h, dynamics / model.x_scale)
+        if problem.n_g:
+            weights = mu[:nodes].reshape(N + 1, problem.n_g) / problem.path_scale  # μᵀ (g / σ)
             hessian += engine.path_hessians(x, w[np.minimum(np.arange(N + 1), N - 1)], weights)
+        if extra:
+            k = points.extra_interval
+            weights, path = _point_weights(model, mu[nodes + inside :], k.size, n_bounds)
+            np.add.at(hessian, k, engine.point_hessians(x[k], w[k], points.extra_fraction * h, weights, path))
     if not np.all(np.isfinite(hessian)):
         return None
     scale = np.concatenate([model.x_scale, model.w_scale])

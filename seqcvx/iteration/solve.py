@@ -306,8 +306,8 @@ def solve(
     second_order : bool
         Give the subproblem the curvature of the Lagrangian (the multipliers of the last
         subproblem times the second derivatives of the flow and of the path constraints: CasADi's exact ones
-        with ``engine`` CasADi where every nonconvex row sits at a node, else forward differences of their first
-        derivatives; see :mod:`seqcvx.iteration.curvature`), made convex
+        with ``engine`` CasADi, forward differences of their first derivatives with numpy or where a Hessian is
+        not finite; see :mod:`seqcvx.iteration.curvature`), made convex
         by the Riccati recursion of :mod:`seqcvx.iteration.convexify`, exact on the linearised dynamics where
         the reduced Hessians are positive definite, negative curvature mirrored elsewhere (less
         after steps accepted at the trust weight's lower bound): a sequential-quadratic-programming
@@ -909,8 +909,8 @@ class _Solve:
             return None
         lam, mu = solution.dynamics_multipliers, solution.rows_multipliers
         model, problem, points = self.model, self.problem, self.points
-        if exact_hessians_apply(model, reference.rows):
-            exact = exact_lagrangian_curvature(model, reference.x, reference.w, lam, mu)
+        if exact_hessians_apply(model, reference.rows, points):
+            exact = exact_lagrangian_curvature(model, reference.x, reference.w, lam, mu, points)
             if exact is not None:
                 return exact  # (else the dynamics are not twice differentiable there, a norm at 0: differences)
 

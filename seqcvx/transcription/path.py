@@ -38,7 +38,8 @@ from .simulate import Simulation
 #: Extra points closer than this (a fraction of an interval) to one already imposed are not added again.
 SAME_POINT = 1e-3
 
-__all__ = ["ConstraintPoints", "ElasticRows", "linearise_constraints", "worst_points", "constraint_names"]
+__all__ = ["ConstraintPoints", "ElasticRows", "linearise_constraints", "worst_points", "constraint_names",
+           "bounded_states"]
 
 
 @dataclass(frozen=True)
@@ -115,8 +116,22 @@ class ElasticRows:
         return float(max(np.max(self.value, initial=0.0), 0.0))
 
 
-def _bounded_states(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The finite state bounds as ``(state, sign, bound)``: ``sign * (x[state] - bound) <= 0``."""
+def bounded_states(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The finite state bounds as ``(state, sign, bound)``: ``sign * (x[state] - bound) <= 0``, in the order of
+    the rows they give inside the intervals.
+
+    Parameters
+    ----------
+    problem : Problem
+        Supplies the state bounds.
+
+    Returns
+    -------
+    state : ndarray of int, shape (B,)
+    sign : ndarray, shape (B,)
+        1 for an upper bound, -1 for a lower one.
+    bound : ndarray, shape (B,)
+    """
     lower, upper = problem.x_bounds
     states, signs, values = [], [], []
     for j in range(problem.n_x):
@@ -142,7 +157,7 @@ def constraint_names(problem: Problem) -> list[str]:
         ``problem.path_names``, then ``"upper bound of <state>"`` / ``"lower bound of <state>"`` for
         every finite state bound.
     """
-    states, signs, _ = _bounded_states(problem)
+    states, signs, _ = bounded_states(problem)
     return list(problem.path_names) + [
         f"{'upper' if sign > 0 else 'lower'} bound of {problem.state_names[j]}" for j, sign in zip(states, signs,
                                                                                                     strict=True)]
@@ -171,7 +186,7 @@ def _path_rows(problem: Problem, model: FlowModel, x: np.ndarray, u: np.ndarray,
 def _bound_rows(problem: Problem, model: FlowModel, x: np.ndarray, Sx: np.ndarray,
                 Sw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Scaled bound values (M, n_b) at inner states ``x`` (M, n_x) and their coefficients (M, n_b, n_x + n_w)."""
-    states, signs, values = _bounded_states(problem)
+    states, signs, values = bounded_states(problem)
     scale = model.x_scale[states]
     value = signs * (x[:, states] - values) / scale
     d = np.concatenate([Sx[:, states, :] * model.x_scale, Sw[:, states, :] * model.w_scale], axis=2)
@@ -206,7 +221,7 @@ def linearise_constraints(problem: Problem, model: FlowModel, x: np.ndarray, w: 
     N, n_g = problem.N, problem.n_g
     u, p_rows, _ = model.split(w)
     p = np.zeros((0,)) if p_rows is None else p_rows[0]
-    n_bounds = len(_bounded_states(problem)[0])
+    n_bounds = len(bounded_states(problem)[0])
     parts: list[tuple[np.ndarray, ...]] = []  # (node, interval, coefficients, value, name, position)
 
     def add(node: np.ndarray, interval: np.ndarray, position: np.ndarray, coefficients: np.ndarray,
@@ -334,7 +349,7 @@ def between_node_violation(problem: Problem, simulation: Simulation) -> np.ndarr
         controls = np.repeat(simulation.u, samples + 1, axis=0)
         g = problem.path(states, controls, np.tile(simulation.parameters, (states.shape[0], 1)))
         columns.append(g / problem.path_scale)
-    bounded, signs, values = _bounded_states(problem)
+    bounded, signs, values = bounded_states(problem)
     if bounded.size:
         columns.append(signs * (states[:, bounded] - values) / problem.x_scale[bounded])
     if not columns:
