@@ -279,9 +279,7 @@ class CasadiEngine:
         -------
         ndarray, shape (K, n_x + n_w, n_x + n_w)
         """
-        K, n_b = x.shape[0], self._n_b
-        H = self._map("dynamics_hessian", K)(x.T, w.T, h, weights.T)
-        return np.asarray(H).reshape(n_b, K, n_b).transpose(1, 0, 2)
+        return self._hessians("dynamics_hessian", x.shape[0], x.T, w.T, h, weights.T)
 
     def interval_hessians(self, x: np.ndarray, w: np.ndarray, h: float, weights: np.ndarray, states: np.ndarray,
                           constraints: np.ndarray) -> np.ndarray:
@@ -307,11 +305,10 @@ class CasadiEngine:
         -------
         ndarray, shape (K, n_x + n_w, n_x + n_w)
         """
-        K, n_b, inside = x.shape[0], self._n_b, self.substeps - 1
+        K, inside = x.shape[0], self.substeps - 1
         nu = states.transpose(2, 0, 1).reshape(self.n_x, K * inside)
         eta = constraints.transpose(2, 0, 1).reshape(self.n_g, K * inside)
-        H = self._map("interval_hessian", K)(x.T, w.T, h, weights.T, nu, eta)
-        return np.asarray(H).reshape(n_b, K, n_b).transpose(1, 0, 2)
+        return self._hessians("interval_hessian", K, x.T, w.T, h, weights.T, nu, eta)
 
     def point_hessians(self, x: np.ndarray, w: np.ndarray, h: np.ndarray, states: np.ndarray,
                        constraints: np.ndarray) -> np.ndarray:
@@ -335,9 +332,8 @@ class CasadiEngine:
         -------
         ndarray, shape (E, n_x + n_w, n_x + n_w)
         """
-        E, n_b = x.shape[0], self._n_b
-        H = self._map("point_hessian", E)(x.T, w.T, np.asarray(h, float).reshape(1, -1), states.T, constraints.T)
-        return np.asarray(H).reshape(n_b, E, n_b).transpose(1, 0, 2)
+        return self._hessians("point_hessian", x.shape[0], x.T, w.T, np.asarray(h, float).reshape(1, -1), states.T,
+                              constraints.T)
 
     def path_hessians(self, x: np.ndarray, w: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """The Hessians of ``weights_kᵀ g(x_k, u_k, p)`` with respect to ``(x_k, w_k)``.
@@ -355,6 +351,10 @@ class CasadiEngine:
         -------
         ndarray, shape (K, n_x + n_w, n_x + n_w)
         """
-        K, n_b = x.shape[0], self._n_b
-        H = self._map("path_hessian", K)(x.T, w.T, weights.T)
-        return np.asarray(H).reshape(n_b, K, n_b).transpose(1, 0, 2)
+        return self._hessians("path_hessian", x.shape[0], x.T, w.T, weights.T)
+
+    def _hessians(self, name: str, count: int, *columns: Any) -> np.ndarray:
+        """The Hessian function ``name`` mapped over ``count`` rows (its inputs one column a row), shape
+        (count, n_b, n_b)."""
+        H = self._map(name, count)(*columns)
+        return np.asarray(H).reshape(self._n_b, count, self._n_b).transpose(1, 0, 2)

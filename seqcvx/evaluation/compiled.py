@@ -169,6 +169,7 @@ class CompiledFunction:
         self._loaded: Any = None
         self._thread: threading.Thread | None = None
         self._launched = threading.Event()  # the compiler's shell is running (or there is nothing to launch)
+        self._locked = False  # this process holds the library's lock file
         self.error: str | None = None
         self.compilable = True
         if self._load():
@@ -277,7 +278,7 @@ class CompiledFunction:
             self.error = f"{type(exc).__name__}: {exc}"
         finally:
             self._launched.set()
-            if getattr(self, "_locked", False):
+            if self._locked:
                 lock.unlink(missing_ok=True)
 
     def _lock(self, lock: Path) -> bool:

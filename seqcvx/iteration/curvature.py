@@ -30,7 +30,7 @@ import numpy as np
 
 from ..transcription.discretize import Discretization
 from ..transcription.flow_model import FlowModel
-from ..transcription.path import ConstraintPoints, ElasticRows, bounded_states
+from ..transcription.path import ConstraintPoints, ElasticRows, bounded_states, row_counts
 
 __all__ = ["Curvature", "block_gradients", "block_steps", "lagrangian_curvature", "exact_lagrangian_curvature",
            "exact_hessians_apply", "FD_STEP"]
@@ -175,17 +175,6 @@ def lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, base: n
     return _fixed_start(0.5 * (hessian + hessian.transpose(0, 2, 1)), n)
 
 
-def _row_counts(model: FlowModel, points: ConstraintPoints) -> tuple[int, int, int, int]:
-    """The rows :func:`~seqcvx.transcription.path.linearise_constraints` lays out, in its order: those at the nodes
-    (node by node, the path constraints), those at the states inside the intervals (point by point, step ``j``
-    of interval ``k`` the point ``j N + k``: the state bounds' rows, then the path constraints'), those at the extra
-    points (the same way); and the number of state bounds."""
-    problem, N = model.problem, model.N
-    n_g, n_bounds = problem.n_g, len(bounded_states(problem)[0])
-    inside = (model.substeps - 1) * N if points.inner else 0
-    return (N + 1) * n_g, inside * (n_bounds + n_g), points.extra_interval.size * (n_bounds + n_g), n_bounds
-
-
 def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None, points: ConstraintPoints) -> bool:
     """Whether :func:`exact_lagrangian_curvature` can give the curvature: the engine has second derivatives and the
     rows are laid out as :func:`~seqcvx.transcription.path.linearise_constraints` lays them.
@@ -208,7 +197,7 @@ def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None, points: Con
     if rows is None:
         return True
     N, n_g = model.N, model.problem.n_g
-    nodes, inside, extra, _ = _row_counts(model, points)
+    nodes, inside, extra, _ = row_counts(model, points)
     return rows.value.size == nodes + inside + extra \
         and np.array_equal(rows.node[:nodes], np.repeat(np.arange(N + 1), n_g)) \
         and np.array_equal(rows.name[:nodes], np.tile(np.arange(n_g), N + 1))
@@ -259,7 +248,7 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
     N, n, problem, engine = model.N, model.n_x, model.problem, model.engine
     h = model.dt / model.substeps
     hessian = np.zeros((N + 1, n + model.n_w, n + model.n_w))
-    nodes, inside, extra, n_bounds = _row_counts(model, points)
+    nodes, inside, extra, n_bounds = row_counts(model, points)
     mu = np.zeros(nodes + inside + extra) if rows_multipliers is None else rows_multipliers
     with np.errstate(all="ignore"):
         if inside:

@@ -490,8 +490,7 @@ class _Solve:
                 if self.contradicted(candidate):
                     return Status.INFEASIBLE_CONSTRAINTS, reference
                 if weight >= settings.trust_bounds[1]:
-                    infeasible = max(_scaled_max(problem, reference.linear.defect), reference.violation) \
-                        > settings.feasibility_tol
+                    infeasible = _infeasibility(problem, reference) > settings.feasibility_tol
                     if self.restoring or not infeasible or len(self.restorations) >= MAX_RESTORATIONS:
                         return Status.SUBPROBLEM_FAILED, reference
                     # About an infeasible reference the penalties' program can defeat the convex solver at every
@@ -612,7 +611,7 @@ class _Solve:
                     and _scaled_max(self.problem, reference.linear.defect) <= max(tolerance, RESTORED):
                 reference = self.rescale(reference)
                 problem = self.problem  # (the scaled measures below and in the next iterations: the new scales)
-            infeasibility = max(_scaled_max(problem, reference.linear.defect), reference.violation)
+            infeasibility = _infeasibility(problem, reference)
             self._infeasibility.append((candidate.needed, infeasibility))
             if self.restoring:
                 self.restorations[-1][1] = iteration
@@ -1049,6 +1048,11 @@ def _vector(values: np.ndarray) -> str:
 
 def _scaled_max(problem: Problem, defect: np.ndarray) -> float:
     return float(np.max(np.abs(defect / problem.x_scale)))
+
+
+def _infeasibility(problem: Problem, reference: Reference) -> float:
+    """The reference's infeasibility: its largest scaled dynamics defect or nonconvex constraint violation."""
+    return max(_scaled_max(problem, reference.linear.defect), reference.violation)
 
 
 def _stationary(predicted: list[float], window: int = STATIONARY_WINDOW) -> bool:

@@ -39,7 +39,7 @@ from .simulate import Simulation
 SAME_POINT = 1e-3
 
 __all__ = ["ConstraintPoints", "ElasticRows", "linearise_constraints", "worst_points", "constraint_names",
-           "bounded_states"]
+           "bounded_states", "row_counts"]
 
 
 @dataclass(frozen=True)
@@ -260,6 +260,31 @@ def linearise_constraints(problem: Problem, model: FlowModel, x: np.ndarray, w: 
                                                                                                    strict=True))
     return ElasticRows(node=node, interval=interval, coefficients=coefficients, value=value, name=name,
                        position=position)
+
+
+def row_counts(model: FlowModel, points: ConstraintPoints) -> tuple[int, int, int, int]:
+    """How :func:`linearise_constraints` lays its rows out, in its order: those at the nodes (node by node, the path
+    constraints), those at the states inside the intervals (point by point, step ``j`` of interval ``k`` the point
+    ``j N + k``: the state bounds' rows, then the path constraints'), those at the extra points (the same way).
+
+    Parameters
+    ----------
+    model : FlowModel
+        The problem's dynamics on extended controls (its problem, N and substeps).
+    points : ConstraintPoints
+        Where the constraints are imposed besides the nodes.
+
+    Returns
+    -------
+    nodes, inside, extra : int
+        The rows of each kind.
+    bounds : int
+        The number of finite state bounds.
+    """
+    problem, N = model.problem, model.N
+    n_g, n_bounds = problem.n_g, len(bounded_states(problem)[0])
+    steps = (model.substeps - 1) * N if points.inner else 0
+    return (N + 1) * n_g, steps * (n_bounds + n_g), points.extra_interval.size * (n_bounds + n_g), n_bounds
 
 
 def _rows(p: np.ndarray, count: int) -> np.ndarray:
