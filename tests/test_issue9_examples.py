@@ -56,8 +56,9 @@ def test_unicycle_example_between_nodes_keeps_out_in_continuous_time(tmp_path, c
     assert module.main(["--nodes", "20", "--between-nodes", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "(at the nodes and between them)" in out and "no comparison with --between-nodes" in out
-    (zone_1,) = re.findall(r"^  zone 1 .*\s(\S+)\s+(\S+)\s+\S+\s+yes$", out, flags=re.MULTILINE)
-    assert float(zone_1[1]) >= -1e-5  # [m], the least clearance on the dense re-simulation
+    # The zones are placed symmetrically: the path touches one of them (which one follows the iteration's path).
+    (touched,) = re.findall(r"^  zone \d .*\s(\S+)\s+(\S+)\s+\S+\s+yes$", out, flags=re.MULTILINE)
+    assert float(touched[1]) >= -1e-5  # [m], the least clearance on the dense re-simulation
     assert "OK:" in out
 
 

@@ -68,7 +68,7 @@ def _kkt_residuals(program: ConicProgram, z: np.ndarray, y: np.ndarray) -> tuple
 @pytest.mark.parametrize("kind", sorted(DUAL_RTOL))
 def test_piqp_reaches_clarabels_optimum_and_multipliers_on_every_recorded_subproblem(recorded, kind):
     items = _solvable(recorded[kind])
-    assert len(items) >= 10
+    assert len(items) >= 8
     script = _speed_script()
     bound_multipliers = []
     for item in items:

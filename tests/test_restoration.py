@@ -58,12 +58,38 @@ def test_the_squared_infeasibility_and_its_model():
     assert measure.squared and not measure.update(None, True, rows, None, np.zeros(2))
 
 
-def test_a_convex_solver_failing_about_an_infeasible_reference_starts_a_restoration_not_a_failure():
-    """The car over 100 m in 7.4 s on 20 intervals (out of reach: its edge lies near 7.6 s there) drives PIQP to its
-    iteration limit about the optimality phase's infeasible reference at every trust weight; at the ceiling the
-    restoration's program takes over (before: SUBPROBLEM_FAILED after 27 iterations) and finds the infeasibility
-    stationary."""
-    result = seqcvx.solve(seqcvx.electric_car(20, duration=7.4), engine="casadi")
+def test_a_convex_solver_failing_about_an_infeasible_reference_starts_a_restoration_not_a_failure(monkeypatch):
+    """About an infeasible reference the penalties' program can defeat the convex solver at every trust weight (PIQP
+    at its iteration limit on the car in 7.4 s at N = 20, before the terminal equalities joined the Riccati
+    recursion); at the weight's ceiling the restoration's program takes over instead of SUBPROBLEM_FAILED.  Here a
+    back-end fails every optimality-phase program after the fifth, and the car in 7.4 s (out of reach: its edge
+    lies near 7.6 s at N = 20) ends INFEASIBLE from its restoration."""
+    from seqcvx.backends import BackendSolution, make_backend
+    from seqcvx.iteration import solve as solve_module
+    from seqcvx.iteration import subproblem
+
+    restoring = [False]
+    calls = [0]
+
+    class FailingOutsideRestorations:
+        def __init__(self, inner):
+            self.inner, self.name = inner, inner.name
+
+        def solve(self, program, **options):
+            calls[0] += 1
+            if calls[0] > 5 and not restoring[0]:
+                return BackendSolution(status="max_iterations", z=None, solver_time=0.0)
+            return self.inner.solve(program, **options)
+
+    begin = solve_module._Solve.begin_restoration
+
+    def begin_restoration(self, reference, iteration):
+        restoring[0] = True
+        return begin(self, reference, iteration)
+
+    monkeypatch.setattr(subproblem, "make_backend", lambda name: FailingOutsideRestorations(make_backend(name)))
+    monkeypatch.setattr(solve_module._Solve, "begin_restoration", begin_restoration)
+    result = seqcvx.solve(seqcvx.electric_car(20, duration=7.4), max_iterations=60)
     assert result.status is seqcvx.Status.INFEASIBLE, result.message
     assert "a feasibility restoration (iterations" in result.message
     failed = [record.iteration for record in result.history if record.subproblem_status == "max_iterations"]

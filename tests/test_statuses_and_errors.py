@@ -103,8 +103,9 @@ def test_the_convex_solver_is_given_the_time_left(monkeypatch):
     from seqcvx.iteration import subproblem
 
     monkeypatch.setattr(subproblem, "make_backend", lambda name: Spy(make_backend(name), set()))
-    assert seqcvx.solve(seqcvx.electric_car(50), time_limit=100.0).success
-    assert len(limits) >= 10 and all(0.0 < t <= 100.0 for t in limits)
+    result = seqcvx.solve(seqcvx.electric_car(50), time_limit=100.0)
+    assert result.success
+    assert len(limits) >= result.iterations >= 5 and all(0.0 < t <= 100.0 for t in limits)
     assert limits == sorted(limits, reverse=True)  # the time left only shrinks
     limits.clear()
     assert seqcvx.solve(seqcvx.electric_car(50)).success

@@ -3,7 +3,9 @@
 Without virtual control and with a stage-wise user cost, the exact curvature of the Lagrangian plus the
 user's quadratic cost and the proximal term is made convex by the Riccati recursion of
 :mod:`seqcvx.iteration.convexify` (unchanged on the linearised dynamics wherever the reduced Hessians are
-positive definite); the recursion is kept for a second-order correction about the same reference.  Otherwise,
+positive definite; the user's terminal equalities, which the recursion would not see, enter it as a multiple of
+``‖C δ_N‖²``, a constant where they hold); the recursion is kept for a second-order correction about the same
+reference.  Otherwise,
 or when the recursion overflows, each block of :class:`~seqcvx.iteration.curvature.Curvature` clipped to be
 convex is used.  What the convex form added to the exact curvature (its regularisation) is kept, for the
 step's model of the merit and for the multipliers of the exact program.
@@ -20,7 +22,13 @@ from .convexify import Convexified, riccati_convexify
 from .curvature import Curvature
 from .layout import Layout
 
-__all__ = ["CurvatureTerms"]
+__all__ = ["CurvatureTerms", "TERMINAL_WEIGHT"]
+
+#: The weight of the user's terminal equalities' ``‖C δ_N‖²`` in the Riccati recursion where it would lift a stage
+#: without them, relative to the largest entry of the blocks: a constant on the program's feasible set that lets the
+#: recursion see the conditions (the electric vehicle's reduced Hessian is positive definite with its terminal
+#: position and speed fixed, not without; 10 was too little for the hanging chain, 1000 too much for Goddard's).
+TERMINAL_WEIGHT = 100.0
 
 
 class _NotConvexifiable(ArithmeticError):
@@ -162,11 +170,29 @@ class CurvatureTerms:
         G[:-1, controls, controls] += prox
         q = np.arange(n + n_u, G.shape[1])
         G[:-1, q, q] += prox  # w ||dq||^2 = sum over the N intervals of (w / N) ||dq||^2
-        try:
-            with np.errstate(all="ignore"):
-                convex = riccati_convexify(G, A_hat, B_hat, n_u, prox, mirror)
-        except (OverflowError, np.linalg.LinAlgError) as exc:
-            raise _NotConvexifiable from exc
-        if not np.all(np.isfinite(convex.blocks)):
+        convex = _recursion(G, A_hat, B_hat, n_u, prox, mirror)
+        C = layout.terminal_rows
+        if C.size and (convex is None or np.any(convex.regularisation)):
+            # The recursion had to lift a stage (or overflowed) without the terminal equalities, which it does not
+            # see: their ‖C δ_N‖², a constant where they hold (see terminal_equalities), may make it exact, and is
+            # kept where it does (only then: the large term costs an interior-point solver accuracy, Clarabel's on
+            # the car at N = 20 1e-6; and one that still lifts is no better measured on the development part).
+            G[N] += TERMINAL_WEIGHT * float(np.abs(G).max()) * (C.T @ C)
+            terminal = _recursion(G, A_hat, B_hat, n_u, prox, mirror)
+            if terminal is not None and not np.any(terminal.regularisation):
+                convex = terminal
+        if convex is None:
             raise _NotConvexifiable
         return convex
+
+
+def _recursion(G: np.ndarray, A_hat: np.ndarray, B_hat: np.ndarray, n_u: int, floor: float,
+               mirror: float) -> Convexified | None:
+    """:func:`~seqcvx.iteration.convexify.riccati_convexify`, or None where it overflows or is not finite."""
+    try:
+        with np.errstate(all="ignore"):
+            convex = riccati_convexify(G, A_hat, B_hat, n_u, floor, mirror)
+    except (OverflowError, np.linalg.LinAlgError):
+        return None
+    return convex if np.all(np.isfinite(convex.blocks)) else None
+

@@ -27,7 +27,8 @@ from ..transcription.flow_model import FlowModel
 from ..transcription.path import ElasticRows
 from .user_program import ConicForm
 
-__all__ = ["Columns", "Layout", "assemble", "user_cones", "user_blocks", "positions", "on_pattern", "q_bounds"]
+__all__ = ["Columns", "Layout", "assemble", "user_cones", "user_blocks", "terminal_equalities", "positions",
+           "on_pattern", "q_bounds"]
 
 
 @dataclass(frozen=True)
@@ -133,6 +134,10 @@ class Layout:
     square_pos : ndarray of int, shape (2 N n_x + R,) or (R,)
         Where the diagonal of the penalised columns (``ν⁺``, ``ν⁻``, then the buffers) sits in ``P.data``: zero,
         but for a squared infeasibility (:class:`~seqcvx.iteration.penalty.SquaredInfeasibility`).
+    terminal_rows : ndarray, shape (m_N, n_x + n_w)
+        The user's linear equalities on the last block's variables alone (see :func:`terminal_equalities`), for
+        the Riccati recursion; shape (0, n_x + n_w) without curvature, with cones other than the zero and
+        non-negative ones among the user's constraints, or without such equalities.
     """
 
     A: sp.csc_array
@@ -158,6 +163,7 @@ class Layout:
     box_cols: np.ndarray
     box_rows: slice
     square_pos: np.ndarray
+    terminal_rows: np.ndarray
 
 
 def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Columns, *, virtual: bool,
@@ -310,6 +316,11 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
     pattern = structure.tocsc()
     pattern.sort_indices()
     entries, quadratic = None, None
+    terminal_rows = np.zeros((0, n + n_w))
+    if curved and not user_cones(dims):
+        # (Not with the user's cones: the rocket landing's glide-slope cone has its apex at the fixed final
+        # position, and Clarabel left it violated by 1e-3 with the terminal term in the program.)
+        terminal_rows = terminal_equalities(form, block_cols[N])
     if curved:
         H_pos = positions(upper, pattern)
         original = np.zeros(form.width, dtype=bool)
@@ -329,7 +340,7 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
         B_pos=position[first_B : first_B + N * n * n_w].reshape(N, n, n_w),
         E_pos=position[first_E : first_E + R * (n + n_w)].reshape(R, n + n_w),
         elastic_rows=elastic, prox_cols=prox_cols, prox_diag=prox_diag, box_cols=box_cols, box_rows=box_rows,
-        square_pos=square_pos,
+        square_pos=square_pos, terminal_rows=terminal_rows,
         nu=(nu_plus, nu_minus) if virtual else None, buffers=buffers,
         H_pos=H_pos, H_mask=H_mask, block_cols=block_cols, user_blocks=entries,
         node_quadratic=None if entries is None else (
@@ -401,6 +412,38 @@ def user_blocks(P: sp.coo_array, block_cols: np.ndarray) -> tuple[np.ndarray, ..
     i = np.asarray(row_places[entries, b]).ravel() - 1.0
     j = np.asarray(col_places[entries, b]).ravel() - 1.0
     return b.astype(int), i.astype(int), j.astype(int), np.asarray(P.data, dtype=float)
+
+
+def terminal_equalities(form: ConicForm, columns: np.ndarray) -> np.ndarray:
+    """The user's equality rows on the last curvature block's variables alone, as unit rows over that block.
+
+    A terminal condition such as ``X[-1, 0] == D`` fixes ``C δ_N`` in every subproblem, so that any multiple of
+    ``‖C δ_N‖²`` is a constant on its feasible set: the Riccati recursion may add one to the last block (see
+    :class:`~seqcvx.iteration.curvature_terms.CurvatureTerms`) to see the terminal conditions it otherwise ignores.
+
+    Parameters
+    ----------
+    form : ConicForm
+        The user's canonical form (its zero-cone rows come first).
+    columns : ndarray of int, shape (n_b,)
+        The last block's columns: ``(x_N, u_{N-1}, q)``.
+
+    Returns
+    -------
+    ndarray, shape (m_N, n_b)
+        One row of unit norm per equality whose entries all lie in ``columns`` (none: shape (0, n_b)).
+    """
+    rows = sp.csr_array(form.A[: form.dims.zero])
+    rows.eliminate_zeros()
+    place = np.full(form.width, -1)
+    place[columns] = np.arange(columns.size)
+    entries = rows.tocoo()
+    outside = np.bincount(entries.row[place[entries.col] < 0], minlength=rows.shape[0])
+    inside = np.flatnonzero((outside == 0) & (np.diff(rows.indptr) > 0))
+    C = np.zeros((inside.size, columns.size))
+    taken = np.isin(entries.row, inside)
+    C[np.searchsorted(inside, entries.row[taken]), place[entries.col[taken]]] = entries.data[taken]
+    return C / np.linalg.norm(C, axis=1, keepdims=True)
 
 
 def positions(entries: tuple[np.ndarray, np.ndarray], pattern: sp.csc_array) -> np.ndarray:

@@ -17,7 +17,8 @@ class TrustWeight:
     (unless the step left virtual control); otherwise accept, ``w × 0.5`` — but never
     below twice the last weight that produced a rejection (a floor that halves on every
     accepted step), so the weight does not fall straight back to a value that has just
-    failed.
+    failed.  A step whose model was as good as exact (``|ρ - 1| <= 0.1``) lowers the weight
+    and that floor ten times instead, as Levenberg-Marquardt does when its model is right.
 
     Parameters
     ----------
@@ -42,11 +43,17 @@ class TrustWeight:
     LOOSEN = 0.5
     #: The floor (twice the last weight that produced a rejection) decays by this on every accepted step.
     FLOOR_DECAY = 0.5
+    #: A step whose ρ is within this of 1 had a model as good as exact ...
+    EXACT_BAND = 0.1
+    #: ... and the weight and its floor fall by this factor instead (the electric vehicle: 73 -> 40 iterations, 20
+    #: of them halving the weight from 1e3 to its lower bound while every step gained what its model said).
+    EXACT_LOOSEN = 0.1
 
     def __init__(self, initial: float, bounds: tuple[float, float]) -> None:
         self.value = float(initial)
         self.low, self.high = bounds
         self._floor = self.low
+        self._after_rejection = False  # whether the last step was rejected
 
     def update(self, rho: float, *, held_back: bool = False) -> bool:
         """Adapt the weight to ``rho``; return whether the step is accepted.
@@ -67,12 +74,15 @@ class TrustWeight:
         if rho < self.REJECT:
             self._floor = max(self._floor, 2.0 * self.value)
             self.value = min(2.0 * self.value, self.high)
+            self._after_rejection = True
             return False
-        self._floor = max(self.FLOOR_DECAY * self._floor, self.low)
+        exact = abs(rho - 1.0) <= self.EXACT_BAND and not self._after_rejection
+        self._after_rejection = False
+        self._floor = max((self.EXACT_LOOSEN if exact else self.FLOOR_DECAY) * self._floor, self.low)
         if rho < self.POOR:
             self.value = min(2.0 * self.value, self.high)
         elif rho >= self.GOOD or held_back:
-            self.value = max(self.LOOSEN * self.value, self._floor, self.low)
+            self.value = max((self.EXACT_LOOSEN if exact else self.LOOSEN) * self.value, self._floor, self.low)
         return True
 
     def tighten(self, factor: float) -> None:
