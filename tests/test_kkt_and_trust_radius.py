@@ -71,8 +71,13 @@ def test_the_radius_shrinks_a_step_the_weight_did_not():
     assert radius.value == pytest.approx(0.3625)
     radius.update(True, 0.2, 0.3)  # a poor accepted step keeps the box ...
     assert radius.value == pytest.approx(0.3625)
-    radius.update(True, 0.9, 0.3)  # ... a good one drops it
-    assert radius.value == math.inf
+    radius.update(True, 0.9, 0.3)  # ... a good one leaves room for a step eight times as long
+    assert radius.value == pytest.approx(2.4)
+    radius.update(True, 0.9, 2.0)
+    assert radius.value == pytest.approx(16.0)
+    unboxed = TrustRadius()
+    unboxed.update(True, 0.9, 5.0)  # without a box a good step sets none
+    assert unboxed.value == math.inf
 
 
 def test_an_infeasible_crossing_is_diagnosed_with_no_step_rejected_a_third_time():

@@ -68,8 +68,11 @@ def test_converges_at_ipopts_optimum_within_the_target(row_of, case):
     assert row["difference"] <= problem_set.SAME_OPTIMUM  # IPOPT's cost, or a lower local optimum
     assert row["iterations"] <= MISSED.get(case.name, TARGET)
     # The transcription's constraints hold at the nodes as tightly as IPOPT holds them, or within the scaled
-    # feasibility tolerance seqcvx stops at (1e-8 of the largest state scale: 2.4e-5 m for the rocket's 2400 m).
-    scale = references.make_problem(case.kind, case.N, **case.options).x_scale.max()
+    # feasibility tolerance seqcvx stops at (1e-8 of the largest state scale: 2.4e-5 m for the rocket's 2400 m; of
+    # the largest control scale squared where IPOPT's NLP writes a bound on ‖u‖²: the rocket's ρ₂², 1.8 N², its
+    # convex solver's thrust 2.5e-5 N above ρ₂ = 13258 N giving 0.68 N²).
+    problem = references.make_problem(case.kind, case.N, **case.options)
+    scale = max(problem.x_scale.max(), problem.u_scale.max() ** 2 if case.kind == "rocket_landing" else 0.0)
     assert row["nodes"] <= max(1e-7, 1e-8 * scale, 10.0 * row["ipopt_nodes"])
     # Where the transcription's optimum is known exactly (bang-bang on an even grid; any feasible point), seqcvx
     # reaches it; the published values of the others are another discretisation's (test_problem_set_references.py).

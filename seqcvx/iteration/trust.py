@@ -107,9 +107,11 @@ class TrustRadius:
     ``|ẑ - z̄̂| <= Δ`` and its step is strictly shorter, so no step is rejected a third time at the same
     length.  Boxing after every rejection (``Δ = SHRINK × step`` or ``STALLED × step`` after the first)
     was measured to slow the pendulums' tails from 40 and 54 iterations to 51 and 63-64.  A step accepted
-    with ρ >= ``TrustWeight.GOOD`` drops the box (``Δ = inf``: the proximal weight alone, and a smaller
-    program): the box ends a run of rejections and no more.  (Doubling Δ on such steps instead held the
-    README's point mass to steps doubling from 3e-3 for ten iterations, and it stopped 1e-4 short.)
+    with ρ >= ``TrustWeight.GOOD`` under the box sets ``Δ = EXPAND × step``: room for a far longer step, but
+    not the unbounded one whose rejections the box ended (the electric vehicle's exact-dynamics steps of 1e3
+    scaled units, rejected after every good step of 30 while the box was dropped on good steps: 55 iterations,
+    26 with the box kept).  (Doubling Δ on such steps held the README's point mass to steps doubling from 3e-3
+    for ten iterations, and it stopped 1e-4 short; a factor of 4 left the electric vehicle at MAX_ITERATIONS.)
 
     Attributes
     ----------
@@ -121,6 +123,8 @@ class TrustRadius:
     SHRINK = 0.5
     #: A rejected step at least this fraction of the rejected step before it was not shortened by the weight.
     STALLED = 0.9
+    #: A good step under the box leaves the next one this many times its length.
+    EXPAND = 8.0
 
     def __init__(self) -> None:
         self.value = math.inf
@@ -147,7 +151,7 @@ class TrustRadius:
             return
         self._rejected = math.nan
         if rho >= TrustWeight.GOOD:
-            self.value = math.inf
+            self.value = self.EXPAND * step if math.isfinite(self.value) else math.inf
 
     def shrink(self, step: float) -> None:
         """Box the next step to ``SHRINK`` times ``step`` (a step rejected outright: the functions were not finite
