@@ -72,7 +72,7 @@ def test_a_derived_scale_is_derived_anew_once_outgrown_and_a_given_one_never():
 
 @pytest.mark.slow  # 38 iterations and IPOPT: 5 s
 def test_the_hang_glider_reaches_ipopts_optimum_once_its_scales_follow_the_iterate():
-    # Without auto_scale: 97 iterations (the x scale 1 for a range of 1248 m); with it 51 (38, to 1e-10 of IPOPT,
+    # Without auto_scale: 82 iterations (the x scale 1 for a range of 1248 m); with it 51 (38, to 1e-10 of IPOPT,
     # before the trust weight fell tenfold under exact models; now it stops 1.1e-7 short, within issue 18's 1e-6).
     result = seqcvx.solve(hang_glider.problem(100), auto_scale=True)
     assert result.success, result.message
