@@ -59,8 +59,9 @@ STATIONARY_FALL = 1e-2
 PROBE_FRACTIONS = (1.0, 0.1, 0.01, 1e-3)
 #: A step accepted at the trust weight's floor with ρ at least EXTRAPOLATE_RHO is lengthened by these factors in turn
 #: while the merit falls (see :meth:`_Solve.extrapolate`); CONVEX_SLACK is the convex constraints' violation allowed
-#: (relative to 1 + |cost|) at a lengthened step.
-EXTRAPOLATE_RHO = 1.5
+#: (relative to 1 + |cost|) at a lengthened step.  (1.5 left Goddard's singular tail at ρ = 1.4-1.5 for 40 steps
+#: unlengthened: 66 iterations, 50 with 1.2; the rest of the set unchanged but the ducted fan, 80 -> 79.)
+EXTRAPOLATE_RHO = 1.2
 EXTRAPOLATE = (2.0, 4.0, 8.0)
 CONVEX_SLACK = 1e-9
 #: Most feasibility restorations in one solve (a stall after the last one ends it INFEASIBLE).
