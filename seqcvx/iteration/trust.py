@@ -17,8 +17,9 @@ class TrustWeight:
     (unless the step left virtual control); otherwise accept, ``w × 0.5`` — but never
     below twice the last weight that produced a rejection (a floor that halves on every
     accepted step), so the weight does not fall straight back to a value that has just
-    failed.  A step whose model was as good as exact (``|ρ - 1| <= 0.1``) lowers the weight
-    and that floor ten times instead, as Levenberg-Marquardt does when its model is right.
+    failed.  A step whose model was as good as exact (``|ρ - 1| <= 0.1``), unless the step before it
+    was rejected, lowers the weight and that floor ten times instead, as Levenberg-Marquardt does when
+    its model is right.
 
     Parameters
     ----------
@@ -45,8 +46,9 @@ class TrustWeight:
     FLOOR_DECAY = 0.5
     #: A step whose ρ is within this of 1 had a model as good as exact ...
     EXACT_BAND = 0.1
-    #: ... and the weight and its floor fall by this factor instead (the electric vehicle: 73 -> 40 iterations, 20
-    #: of them halving the weight from 1e3 to its lower bound while every step gained what its model said).
+    #: ... and the weight and its floor fall by this factor instead (the electric vehicle had spent 20 iterations
+    #: halving the weight from 1e3 to its lower bound while every step gained what its model said; with the terminal
+    #: equalities in the Riccati recursion, 73 -> 55 iterations).
     EXACT_LOOSEN = 0.1
 
     def __init__(self, initial: float, bounds: tuple[float, float]) -> None:
