@@ -1,5 +1,5 @@
-"""Issue 18, item 4: tails that converge — the terminal equalities in the Riccati recursion, and a trust weight that
-falls fast under a model that is as good as exact.
+"""Issue 18, items 4 and 2: tails that converge — the terminal equalities in the Riccati recursion, a trust weight that
+falls fast under a model that is as good as exact — and a hard box kept, eight times longer, after a good step.
 
 The Riccati convexification (``seqcvx.iteration.convexify``) runs backward from a free final state: a terminal
 condition such as the hanging chain's ``x1(1) = b, x3(1) = L`` is invisible to it, and where the reduced Hessian is
@@ -23,12 +23,12 @@ import seqcvx
 from seqcvx.iteration import curvature_terms
 from seqcvx.iteration.convexify import riccati_convexify
 from seqcvx.iteration.layout import Columns, terminal_equalities
-from seqcvx.iteration.trust import TrustWeight
+from seqcvx.iteration.trust import TrustRadius, TrustWeight
 from seqcvx.iteration.user_program import UserProgram
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 import shooting_nlp  # noqa: E402
-from published import hanging_chain  # noqa: E402
+from published import electrical_vehicle, hanging_chain  # noqa: E402
 
 
 def test_the_terminal_equalities_are_the_users_equality_rows_on_the_last_block_alone():
@@ -154,3 +154,20 @@ def test_an_exact_model_lowers_the_weight_and_its_floor_tenfold_but_not_right_af
     assert weight.update(1.0) and weight.value == pytest.approx(0.05)  # ... halved, as after any rejection
     assert weight.update(1.0) and weight.value == pytest.approx(0.005)  # the floor fell tenfold too
     assert weight.update(1.05) and weight.value == pytest.approx(1e-3)  # the lower bound
+
+
+def test_the_electrical_vehicle_converges_at_ipopts_optimum_with_the_box_kept_after_good_steps():
+    """Its exact-dynamics steps from the infeasible guess are 1e3 scaled units long and rejected; with the box dropped
+    after every good step (of about 30) they came back each time: 73 iterations two changes ago, IPOPT 4."""
+    ipopt = shooting_nlp.solve_shooting(electrical_vehicle.reference(100))
+    assert ipopt.success
+    result = seqcvx.solve(electrical_vehicle.problem(100))
+    assert result.success, result.message
+    assert result.iterations <= 30  # measured 26
+    assert result.cost == pytest.approx(ipopt.cost, rel=1e-8)
+
+
+def test_dropping_the_box_after_good_steps_leaves_the_vehicle_unconverged_at_forty(monkeypatch):
+    monkeypatch.setattr(TrustRadius, "EXPAND", np.inf)  # Δ = inf × step: the box dropped, as before
+    result = seqcvx.solve(electrical_vehicle.problem(100), max_iterations=40)
+    assert result.status is seqcvx.Status.MAX_ITERATIONS
