@@ -136,8 +136,8 @@ class Layout:
         but for a squared infeasibility (:class:`~seqcvx.iteration.penalty.SquaredInfeasibility`).
     terminal_rows : ndarray, shape (m_N, n_x + n_w)
         The user's linear equalities on the last block's variables alone (see :func:`terminal_equalities`), for
-        the Riccati recursion; shape (0, n_x + n_w) without curvature, with cones other than the zero and
-        non-negative ones among the user's constraints, or without such equalities.
+        the Riccati recursion; shape (0, n_x + n_w) without ``user_blocks`` (no Riccati recursion), with cones
+        other than the zero and non-negative ones among the user's constraints, or without such equalities.
     """
 
     A: sp.csc_array
@@ -317,10 +317,6 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
     pattern.sort_indices()
     entries, quadratic = None, None
     terminal_rows = np.zeros((0, n + n_w))
-    if curved and not user_cones(dims):
-        # (Not with the user's cones: the rocket landing's glide-slope cone has its apex at the fixed final
-        # position, and Clarabel left it violated by 1e-3 with the terminal term in the program.)
-        terminal_rows = terminal_equalities(form, block_cols[N])
     if curved:
         H_pos = positions(upper, pattern)
         original = np.zeros(form.width, dtype=bool)
@@ -328,6 +324,10 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
         quadratic = None if virtual else form.node_quadratic(original)
         if quadratic is not None:
             entries = user_blocks(sp.coo_array(sp.triu(quadratic[0])), block_cols)
+        if entries is not None and not user_cones(dims):  # (for the Riccati recursion, which needs the entries)
+            # (Not with the user's cones: the rocket landing's glide-slope cone has its apex at the fixed final
+            # position, and Clarabel left it violated by 1e-3 with the terminal term in the program.)
+            terminal_rows = terminal_equalities(form, block_cols[N])
     q = np.concatenate([form.q, np.zeros(n_nu + R)])
     q[penalised] = virtual_weight
     square_pos = positions((penalised, penalised), pattern)
