@@ -21,7 +21,6 @@ turns, and reports each one's iterations, wall time (fastest of ``--repeat``), t
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from pathlib import Path
@@ -34,6 +33,7 @@ from seqcvx.evaluation.casadi_flow import CasadiEngine
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from published.common import shooting_from  # noqa: E402
+from report_files import write_report  # noqa: E402
 from shooting_nlp import solve_shooting  # noqa: E402
 
 HORIZON, N, FORCE = 12.0, 60, 10.0
@@ -106,12 +106,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"| {row['difference']:+.1e} |")
     text = "\n".join(lines)
     print(text)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "chain_speed.md").write_text(text + "\n")
-    with open(args.out / "chain_speed.csv", "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_report(args.out, "chain_speed", text, rows)
     ok = all(row["success"] and row["difference"] <= 1e-6 for row in rows)
     return 0 if ok else 1
 

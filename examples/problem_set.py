@@ -36,7 +36,6 @@ table with a summary line per part.  Exit status 0 when every seqcvx row is ``CO
 from __future__ import annotations
 
 import argparse
-import csv
 import math
 import statistics
 import sys
@@ -55,6 +54,7 @@ if str(HERE) not in sys.path:
 import published  # noqa: E402
 import references  # noqa: E402
 import shooting_nlp  # noqa: E402
+from report_files import write_report  # noqa: E402
 
 import seqcvx  # noqa: E402
 from seqcvx import models  # noqa: E402
@@ -338,12 +338,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{rows[-1]['difference']:+.1e} from IPOPT", flush=True)
     text = table(rows)
     print(text)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "problem_set.md").write_text(text + "\n")
-    with open(args.out / "problem_set.csv", "w", newline="") as stream:
-        writer = csv.DictWriter(stream, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    write_report(args.out, "problem_set", text, rows)
     return 0 if all(row["ok"] for row in rows) else 1
 
 
