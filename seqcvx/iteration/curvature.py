@@ -30,10 +30,10 @@ import numpy as np
 
 from ..transcription.discretize import Discretization
 from ..transcription.flow_model import FlowModel
-from ..transcription.path import ConstraintPoints, ElasticRows, bounded_states, row_counts
+from ..transcription.path import ConstraintPoints, ElasticRows, boundary_row_count, bounded_states, row_counts
 
 __all__ = ["Curvature", "block_gradients", "block_steps", "lagrangian_curvature", "exact_lagrangian_curvature",
-           "exact_hessians_apply", "FD_STEP"]
+           "exact_hessians_apply", "boundary_hessian", "FD_STEP"]
 
 #: Forward-difference step of the curvature, in scaled units.
 FD_STEP = 1e-6
@@ -198,7 +198,7 @@ def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None, points: Con
         return True
     N, n_g = model.N, model.problem.n_g
     nodes, inside, extra, _ = row_counts(model, points)
-    return rows.value.size == nodes + inside + extra \
+    return rows.value.size == nodes + inside + extra + boundary_row_count(model.problem) \
         and np.array_equal(rows.node[:nodes], np.repeat(np.arange(N + 1), n_g)) \
         and np.array_equal(rows.name[:nodes], np.tile(np.arange(n_g), N + 1))
 
@@ -249,7 +249,8 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
     h = model.dt / model.substeps
     hessian = np.zeros((N + 1, n + model.n_w, n + model.n_w))
     nodes, inside, extra, n_bounds = row_counts(model, points)
-    mu = np.zeros(nodes + inside + extra) if rows_multipliers is None else rows_multipliers
+    boundary = boundary_row_count(problem)
+    mu = np.zeros(nodes + inside + extra + boundary) if rows_multipliers is None else rows_multipliers
     with np.errstate(all="ignore"):
         if inside:
             steps = model.substeps - 1
@@ -266,10 +267,61 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
             k = points.extra_interval
             weights, path = _point_weights(model, mu[nodes + inside :], k.size, n_bounds)
             np.add.at(hessian, k, engine.point_hessians(x[k], w[k], points.extra_fraction * h, weights, path))
+        if boundary:
+            hessian[N] += boundary_hessian(model, x[-1], w, mu[mu.size - boundary :])
     if not np.all(np.isfinite(hessian)):
         return None
     scale = np.concatenate([model.x_scale, model.w_scale])
     return _fixed_start(hessian * scale[None, :, None] * scale[None, None, :], n)
+
+
+def boundary_hessian(model: FlowModel, xN: np.ndarray, w: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
+    """The Hessian of the boundary rows' ``Σ_r μ_r c_r`` over block ``N``'s physical variables ``(x_N, w_{N-1})``,
+    by central differences of their derivatives (``FD_STEP`` of each variable's scale; the rows are few).
+
+    Parameters
+    ----------
+    model : FlowModel
+        The dynamics on extended controls (the problem's boundary conditions, sizes and scales).
+    xN : ndarray, shape (n_x,)
+        The final state.
+    w : ndarray, shape (N, n_w)
+        The extended controls (the final time and parameters).
+    multipliers : ndarray, shape (R_h,)
+        The boundary rows' multipliers, in their order.
+
+    Returns
+    -------
+    ndarray, shape (n_x + n_w, n_x + n_w)
+        Zero along the controls.
+    """
+    problem, n, n_u, n_p = model.problem, model.n_x, model.problem.n_u, model.problem.n_p
+    boundary = problem.boundary
+    component, sign = boundary.row_signs()
+    omega = np.zeros(boundary.n_h)
+    np.add.at(omega, component, multipliers * sign)
+    omega /= boundary.scale
+    moving = list(range(n)) + list(range(n + n_u, n + model.n_w))  # x_N, then p and T
+    scale = np.concatenate([model.x_scale, model.w_scale])
+
+    def gradient(z: np.ndarray) -> np.ndarray:
+        xN_, p_, T_ = z[:n], z[n + n_u : n + n_u + n_p], (z[-1] if model.free_time else model.final_time(w))
+        H_N, H_T, H_p = boundary.derivatives(xN_, T_, p_, x0=problem.x0)
+        full = np.zeros(n + model.n_w)
+        full[:n], full[n + n_u : n + n_u + n_p] = omega @ H_N, omega @ H_p
+        if model.free_time:
+            full[-1] = omega @ H_T
+        return full
+
+    z = np.concatenate([xN, w[-1]])
+    hessian = np.zeros((n + model.n_w, n + model.n_w))
+    for j in moving:
+        step = FD_STEP * scale[j]
+        up, down = z.copy(), z.copy()
+        up[j] += step
+        down[j] -= step
+        hessian[:, j] = (gradient(up) - gradient(down)) / (2.0 * step)
+    return 0.5 * (hessian + hessian.T)
 
 
 def _fixed_start(hessian: np.ndarray, n: int) -> Curvature:

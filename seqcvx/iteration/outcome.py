@@ -89,6 +89,11 @@ def conclusion(status: Status, reference: Reference, simulation: Simulation, *, 
     if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
         status = Status.SIMULATION_MISMATCH
         message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
+    elif status is Status.CONVERGED and problem.boundary is not None and _boundary_excess(problem, simulation,
+                                                                                         reference, model,
+                                                                                         settings.verify_tol):
+        status = Status.SIMULATION_MISMATCH
+        message = f"{status.message}: " + _boundary_excess(problem, simulation, reference, model, settings.verify_tol)
     elif status is Status.CONVERGED and problem.between_nodes and between:
         status = Status.VIOLATED_BETWEEN_NODES
         message = f"{status.message}: {between}"
@@ -154,6 +159,17 @@ def _violation_summary(problem: Problem, t: np.ndarray, rows: ElasticRows, toler
     count = int(np.sum(rows.value > tolerance))
     return (f"violated constraint: largest {rows.value[r]:.3g} (scaled) of '{names[rows.name[r]]}' {where} {place} "
             f"(t = {rows.position[r] * dt:.4g} s), above {tolerance:.3g} at {count} of {rows.value.size} points")
+
+
+def _boundary_excess(problem: Problem, simulation: Simulation, reference: Reference, model: FlowModel,
+                     tolerance: float) -> str:
+    """The boundary conditions the re-simulated final state violates by more than ``tolerance`` (scaled), or ''."""
+    _, p_rows, _ = model.split(reference.w[-1:])
+    p = np.zeros(0) if p_rows is None else p_rows[0]
+    violation = problem.boundary.violation(problem.x0, simulation.x[-1], model.final_time(reference.w), p)
+    worst = np.flatnonzero(violation > tolerance)
+    return "; ".join(f"boundary condition {problem.boundary.names[j]} violated by {violation[j]:.3g} (scaled) at "
+                     f"the re-simulated final state" for j in worst)
 
 
 def _between_node_excess(problem: Problem, simulation: Simulation, tolerance: float) -> str:

@@ -16,6 +16,7 @@ import cvxpy as cp
 import numpy as np
 
 from ..errors import ProblemDefinitionError
+from .boundary import BoundaryConditions
 from .complex_step import complex_step_jacobians, complex_step_value_and_jacobians
 from .probe import check_dynamics, path_constraint_count, path_scale_in_use
 from .return_checks import check_path_values, checked_dynamics, checked_jacobians
@@ -115,6 +116,26 @@ class Problem:
         in ``g / path_scale``.  By default the largest change of ``g_j`` per scaled unit of
         the states, controls and parameters, at ``x0`` with the default controls (1 where
         that is 0).
+    boundary_constraints : callable, optional
+        Nonlinear boundary conditions ``h(x0, xN) -> (n_h,)`` (``h(x0, xN, T)`` with a free final
+        time, parameters ``p`` last, as ``objective`` takes them), not vectorised: ``x0`` and ``xN``
+        of shape ``(n_x,)``; a circular final orbit, a unit quaternion reached up to sign, a final
+        position on a curve.  Each component is an equality ``h_j = 0`` or an inequality
+        ``h_j <= 0`` (``boundary_kinds``), linearised each iteration with buffers under the exact
+        L1 penalty like the path constraints, and checked again at the re-simulated final state.
+        Differentiated by complex step unless ``boundary_jacobians`` is given.
+    boundary_kinds : str or sequence of str, optional
+        ``"eq"`` or ``"le"`` for each component of ``boundary_constraints`` (one string for all);
+        all ``"eq"`` by default.
+    boundary_jacobians : callable, optional
+        ``boundary_jacobians(x0, xN[, T][, p]) -> (H_0, H_N[, H_T][, H_p])``, shapes
+        ``(n_h, n_x)``, ``(n_h, n_x)``, ``(n_h,)`` and ``(n_h, n_p)``.
+    boundary_names : sequence of str, optional
+        A name for each component (messages); ``h[0], h[1], ...`` by default.
+    boundary_scale : array_like, optional
+        Typical change of each component, shape ``(n_h,)``: violations are measured in
+        ``h / boundary_scale``.  By default the largest change of ``h_j`` per scaled unit of the
+        final state, final time and parameters, at ``xN = x0`` (1 where that is 0).
     between_nodes : bool
         Also impose the state bounds and the path constraints at every Runge-Kutta
         substep inside each interval, and at the points between nodes where the
@@ -141,6 +162,10 @@ class Problem:
         Number of states, the length of ``x0``.
     n_g : int
         Number of path constraints (0 without them).
+    n_h : int
+        Number of boundary conditions (0 without them).
+    boundary : BoundaryConditions or None
+        The validated boundary conditions (:mod:`seqcvx.problem.boundary`): kinds, names, scales.
     free_final_time : bool
         Whether ``horizon`` was a pair.
     final_time_bounds : (float, float)
@@ -191,6 +216,11 @@ class Problem:
         path_names: Sequence[str] | None = None,
         path_scale: Any = None,
         between_nodes: bool = False,
+        boundary_constraints: Callable[..., Any] | None = None,
+        boundary_kinds: str | Sequence[str] | None = None,
+        boundary_jacobians: Callable[..., Any] | None = None,
+        boundary_names: Sequence[str] | None = None,
+        boundary_scale: Any = None,
         n_p: int = 0,
         p_bounds: Any = None,
         p_scale: Any = None,
@@ -261,9 +291,22 @@ class Problem:
         self.n_g = 0 if path_constraints is None else path_constraint_count(self)
         self.path_names = labels(path_names, "path_names", self.n_g, "g")
         self.path_scale = path_scale_in_use(self, path_scale)
+        if boundary_constraints is None:
+            for label, given in (("boundary_kinds", boundary_kinds), ("boundary_jacobians", boundary_jacobians),
+                                 ("boundary_names", boundary_names), ("boundary_scale", boundary_scale)):
+                if given is not None:
+                    raise ProblemDefinitionError(f"'{label}' needs 'boundary_constraints'.")
+            self.boundary: BoundaryConditions | None = None
+        else:
+            self.boundary = BoundaryConditions(
+                boundary_constraints, boundary_kinds, boundary_jacobians, boundary_names, boundary_scale, x0=x0,
+                free_final_time=self.free_final_time, n_p=self.n_p,
+                probe=(self.default_final_time(), self.default_parameters()),
+                scales=(self.x_scale, self.final_time_scale, self.p_scale))
+        self.n_h = 0 if self.boundary is None else self.boundary.n_h
 
     def with_scales(self, x_scale: np.ndarray, u_scale: np.ndarray) -> Problem:
-        """A copy of the problem with other state and control scales, its default path scales derived anew.
+        """A copy of the problem with other state and control scales, its default path and boundary scales derived anew.
 
         Parameters
         ----------
@@ -282,6 +325,8 @@ class Problem:
         rescaled.u_scale = scale(u_scale, "u_scale", self.u_bounds)
         if not self.scales_given[2]:
             rescaled.path_scale = path_scale_in_use(rescaled, None)
+        if self.boundary is not None:
+            rescaled.boundary = self.boundary.rescaled((rescaled.x_scale, self.final_time_scale, self.p_scale))
         return rescaled
 
     def with_substeps(self, substeps: int) -> Problem:

@@ -39,7 +39,7 @@ from .simulate import Simulation
 SAME_POINT = 1e-3
 
 __all__ = ["ConstraintPoints", "ElasticRows", "linearise_constraints", "worst_points", "constraint_names",
-           "bounded_states", "row_counts"]
+           "bounded_states", "row_counts", "boundary_row_count"]
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,8 @@ def bounded_states(problem: Problem) -> tuple[np.ndarray, np.ndarray, np.ndarray
 
 
 def constraint_names(problem: Problem) -> list[str]:
-    """The names of the constraints :class:`ElasticRows` can impose: path constraints, then state bounds.
+    """The names of the constraints :class:`ElasticRows` can impose: path constraints, state bounds, boundary
+    conditions.
 
     Parameters
     ----------
@@ -155,12 +156,34 @@ def constraint_names(problem: Problem) -> list[str]:
     -------
     list of str
         ``problem.path_names``, then ``"upper bound of <state>"`` / ``"lower bound of <state>"`` for
-        every finite state bound.
+        every finite state bound, then ``"boundary condition <name>"`` for every boundary component.
     """
     states, signs, _ = bounded_states(problem)
+    boundary = [] if problem.boundary is None else [f"boundary condition {name}" for name in problem.boundary.names]
     return list(problem.path_names) + [
         f"{'upper' if sign > 0 else 'lower'} bound of {problem.state_names[j]}" for j, sign in zip(states, signs,
-                                                                                                    strict=True)]
+                                                                                                    strict=True)] \
+        + boundary
+
+
+def _boundary_rows(problem: Problem, model: FlowModel, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The boundary conditions' rows at the last node: their scaled values (R_h,), coefficients (R_h, n_x + n_w)
+    with respect to the scaled final state and last extended control, and their names' indices (R_h,)."""
+    boundary = problem.boundary
+    _, p_rows, T_rows = model.split(w[-1:])
+    p = np.zeros(0) if p_rows is None else p_rows[0]
+    T = model.final_time(w)
+    h = boundary.value(problem.x0, x[-1], T, p) / boundary.scale
+    H_N, H_T, H_p = boundary.derivatives(x[-1], T, p, x0=problem.x0)
+    Hw = np.zeros((boundary.n_h, model.n_w))
+    if problem.n_p:
+        Hw[:, problem.n_u : problem.n_u + problem.n_p] = H_p
+    if T_rows is not None:
+        Hw[:, -1] = H_T
+    coefficients = np.concatenate([H_N * model.x_scale, Hw * model.w_scale], axis=1) / boundary.scale[:, None]
+    component, sign = boundary.row_signs()
+    first = len(constraint_names(problem)) - boundary.n_h
+    return sign * h[component], sign[:, None] * coefficients[component], first + component
 
 
 def _path_rows(problem: Problem, model: FlowModel, x: np.ndarray, u: np.ndarray, p: np.ndarray,
@@ -254,6 +277,10 @@ def linearise_constraints(problem: Problem, model: FlowModel, x: np.ndarray, w: 
         k = points.extra_interval
         s, Sx, Sw = partial_flow(model, x[k], w[k], points.extra_fraction)
         inside(k, k + points.extra_fraction, s, Sx, Sw)
+    if problem.boundary is not None:  # last, so that the rows before keep their order
+        value, coefficients, names = _boundary_rows(problem, model, x, w)
+        R = value.size
+        parts.append((np.full(R, N), np.full(R, N - 1), coefficients, value, names, np.full(R, float(N))))
     if not parts:
         return None
     node, interval, coefficients, value, name, position = (np.concatenate(column) for column in zip(*parts,
@@ -277,7 +304,7 @@ def row_counts(model: FlowModel, points: ConstraintPoints) -> tuple[int, int, in
     Returns
     -------
     nodes, inside, extra : int
-        The rows of each kind.
+        The rows of each kind (the boundary conditions' rows, last, are :func:`boundary_row_count`'s).
     bounds : int
         The number of finite state bounds.
     """
@@ -285,6 +312,21 @@ def row_counts(model: FlowModel, points: ConstraintPoints) -> tuple[int, int, in
     n_g, n_bounds = problem.n_g, len(bounded_states(problem)[0])
     steps = (model.substeps - 1) * N if points.inner else 0
     return (N + 1) * n_g, steps * (n_bounds + n_g), points.extra_interval.size * (n_bounds + n_g), n_bounds
+
+
+def boundary_row_count(problem: Problem) -> int:
+    """The rows the boundary conditions give at the end of :func:`linearise_constraints`' (an equality's two).
+
+    Parameters
+    ----------
+    problem : Problem
+        Supplies the boundary conditions.
+
+    Returns
+    -------
+    int
+    """
+    return 0 if problem.boundary is None else problem.boundary.row_signs()[0].size
 
 
 def _rows(p: np.ndarray, count: int) -> np.ndarray:
