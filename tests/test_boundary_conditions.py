@@ -154,6 +154,9 @@ def test_boundary_rows_their_names_and_their_curvature():
     (dict(boundary_constraints=lambda x0, xN: np.array([xN[0] - 1.0]),
           boundary_jacobians=lambda x0, xN: (np.zeros((1, 1)), np.zeros(1))), r"'boundary_jacobians' must return"),
     (dict(boundary_constraints=lambda x0, xN: np.array([np.nan * xN[0]])), r"non-finite value in component 0"),
+    (dict(boundary_constraints=lambda x0, xN: np.array([xN[0] ** 2 + 2.0 * xN[0]]),
+          boundary_jacobians=lambda x0, xN: (np.zeros((1, 1)), np.array([[-2.0]]))),
+     r"'boundary_jacobians' disagrees with complex step at xN = x0: H_N\[0, 0\] is -2, complex step gives 2"),
 ])
 def test_bad_boundary_conditions_are_named(overrides, pattern):
     with pytest.raises(seqcvx.ProblemDefinitionError, match=pattern):

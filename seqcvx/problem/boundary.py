@@ -19,10 +19,12 @@ import numpy as np
 
 from ..errors import ProblemDefinitionError
 
-__all__ = ["BoundaryConditions", "KINDS", "COMPLEX_STEP"]
+__all__ = ["BoundaryConditions", "KINDS", "COMPLEX_STEP", "JACOBIAN_RTOL"]
 
 #: The kinds of boundary components: ``"eq"`` (``h_j = 0``) and ``"le"`` (``h_j <= 0``).
 KINDS = ("eq", "le")
+#: Largest relative difference between given boundary Jacobians and complex step at the probe.
+JACOBIAN_RTOL = 1e-6
 #: The complex step of the boundary function's derivatives, relative to each variable's scale.
 COMPLEX_STEP = 1e-30
 
@@ -107,6 +109,8 @@ class BoundaryConditions:
         self.names = names
         self.scale_given = scale is not None
         self._probe = (x0, T, p)
+        if jacobians is not None:
+            self._compare_given(x0, T, p)
         if scale is None:
             self.scale = self._default_scale(scales)
         else:
@@ -227,6 +231,26 @@ class BoundaryConditions:
         for label, value in (("dh/dxN", H_N), ("dh/dT", H_T), ("dh/dp", H_p)):
             self._check_finite(value.ravel(), f"boundary_constraints' {label} (complex step)")
         return H_N, H_T, H_p
+
+    def _compare_given(self, x0: np.ndarray, T: float, p: np.ndarray) -> None:
+        """Raise if the given Jacobians disagree with complex step at the probe (skipped where ``h`` is not
+        complex-safe)."""
+        given = self._given(x0, x0, T, p)
+        jacobians, self.jacobians = self.jacobians, None
+        try:
+            exact = self.derivatives(x0, T, p)
+        except ProblemDefinitionError:  # not complex-safe: nothing to compare with
+            return
+        finally:
+            self.jacobians = jacobians
+        for label, mine, theirs in zip(("H_N", "H_T", "H_p"), given, exact, strict=True):
+            error = np.abs(mine - theirs)
+            bad = np.argwhere(error > JACOBIAN_RTOL * np.maximum(1.0, np.abs(theirs)))
+            if bad.size:
+                at = tuple(int(i) for i in bad[0])
+                raise ProblemDefinitionError(
+                    f"'boundary_jacobians' disagrees with complex step at xN = x0: {label}{list(at)} is "
+                    f"{mine[at]:.6g}, complex step gives {theirs[at]:.6g}.")
 
     def _given(self, x0: np.ndarray, xN: np.ndarray, T: float, p: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
