@@ -33,7 +33,7 @@ from ..problem.problem import Problem
 from ..problem.validation import count
 from ..transcription.flow_model import FlowModel
 from ..transcription.simulate import check_problem
-from .guess import initial_reference
+from .guess import clocked_guess, initial_reference
 
 __all__ = ["wrong_jacobians", "check_derivatives", "DerivativeReport", "DerivativeMismatch", "check_at_points"]
 
@@ -207,6 +207,8 @@ def check_derivatives(problem: Problem, *, initial_guess: Any = None, random_poi
     check_problem(problem)
     random_points = count(random_points, "random_points", 0)
     rtol, difference_rtol = _positive(rtol, "rtol"), _positive(difference_rtol, "difference_rtol")
+    if problem.time_varying:  # its functions as solve calls them: on the clocked problem (the clock a state)
+        problem, initial_guess = problem.clocked, clocked_guess(problem, initial_guess)
     model = FlowModel(problem)
     x, w, _ = initial_reference(problem, model, initial_guess)
     report = check_at_points(problem, x, w, model.node_times(w), random_points=random_points,

@@ -22,13 +22,14 @@ from typing import Any
 import numpy as np
 
 from ..errors import ProblemDefinitionError
+from ..problem.clock import with_clock
 from ..problem.problem import Problem
 from ..transcription.discretize import Discretization
 from ..transcription.flow_model import FlowModel
 from ..transcription.shooting import node_states
 from ..transcription.simulate import check_controls, check_final_time, check_parameters
 
-__all__ = ["GUESS_KEYS", "ROLLOUT_NOTE", "initial_reference"]
+__all__ = ["GUESS_KEYS", "ROLLOUT_NOTE", "initial_reference", "clocked_guess"]
 
 #: The keys a dict guess may have.
 GUESS_KEYS = ("x", "u", "final_time", "parameters")
@@ -52,6 +53,33 @@ def _as_dict(guess: Any) -> dict[str, Any]:
     if isinstance(guess, tuple) and len(guess) == 2:
         return {"x": guess[0], "u": guess[1]}
     return {"u": guess}
+
+
+def clocked_guess(problem: Problem, guess: Any) -> Any:
+    """A guess for a time-varying ``problem`` (any accepted form, its states the user's ``n_x``) as one for its
+    clocked problem (:mod:`seqcvx.problem.clock`): states given get the clock ``t_k = k T / N`` as a last column.
+
+    Parameters
+    ----------
+    problem : Problem
+        A problem with ``time_varying=True``.
+    guess : array_like, pair, dict, Result or None
+        As :func:`~seqcvx.solve` takes it (None: the problem's own ``initial_guess``).
+
+    Returns
+    -------
+    array_like, dict or None
+    """
+    guess = problem.initial_guess if guess is None else guess
+    values = _as_dict(guess)
+    if "x" not in values:
+        return guess
+    final_time = values.get("final_time")
+    T = problem.default_final_time() if final_time is None else float(final_time)
+    x = np.asarray(values["x"], dtype=float)
+    if x.ndim == 2 and x.shape[1] == problem.n_x:
+        values["x"] = with_clock(x, T)
+    return values
 
 
 def _labels(guess: Any) -> dict[str, str]:

@@ -20,7 +20,7 @@ from ..results.result import Iterate, Result, Status
 from ..transcription.discretize import DERIVATIVES, Derivatives, Discretization, discretize, discretize_many
 from ..transcription.flow_model import FlowModel
 from ..transcription.path import ConstraintPoints, constraint_names, linearise_constraints, worst_points
-from ..transcription.simulate import Simulation, check_problem, simulate
+from ..transcription.simulate import Simulation, check_problem, simulate, without_clock
 from .convex_feasibility import contradiction
 from .curvature import (
     Curvature,
@@ -30,7 +30,7 @@ from .curvature import (
     lagrangian_curvature,
 )
 from .derivative_check import check_at_points, wrong_jacobians
-from .guess import initial_reference
+from .guess import clocked_guess, initial_reference
 from .outcome import conclusion
 from .penalty import Penalty, SquaredInfeasibility
 from .scaling import RESCALINGS, guess_scales, outgrown_scales
@@ -383,6 +383,12 @@ def solve(
         if problem.between_nodes and settings.derivatives != "variational":
             raise ProblemDefinitionError("'derivatives' must be 'variational' when the problem has between_nodes=True "
                                          "(the states inside the intervals come from the variational flow).")
+        if problem.time_varying:  # solved with time as a clock state, returned with the problem's own states
+            n = problem.n_x
+            seen = None if callback is None else (lambda iterate, x, u: callback(iterate, x[:, :n], u))
+            clocked = _Solve(problem.clocked, solver, settings, seen).run(clocked_guess(problem, initial_guess))
+            return replace(clocked, x=clocked.x[:, :n], defect=clocked.defect[:, :n],
+                           simulation=without_clock(clocked.simulation, n), problem=problem)
         return _Solve(problem, solver, settings, callback).run(initial_guess)
 
 

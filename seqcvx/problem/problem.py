@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import ProblemDefinitionError
 from .boundary import BoundaryConditions
+from .clock import clocked
 from .complex_step import complex_step_jacobians, complex_step_value_and_jacobians
 from .probe import check_dynamics, path_constraint_count, path_scale_in_use
 from .return_checks import check_path_values, checked_dynamics, checked_jacobians
@@ -136,6 +137,13 @@ class Problem:
         Typical change of each component, shape ``(n_h,)``: violations are measured in
         ``h / boundary_scale``.  By default the largest change of ``h_j`` per scaled unit of the
         final state, final time and parameters, at ``xN = x0`` (1 where that is 0).
+    time_varying : bool
+        The dynamics, their Jacobians and the path constraints take the time ``t`` [s] first:
+        ``f(t, x, u[, p])`` with ``t`` of shape ``(K,)``, ``jacobians`` then returning
+        ``∂f/∂t`` of shape ``(K, n_x)`` last, ``path_constraints`` ``g(t, x, u[, p])`` and
+        ``path_jacobians`` ``G_t`` of shape ``(K, n_g)`` last.  Solved and simulated as the same
+        problem with time as a clock state (:mod:`seqcvx.problem.clock`), also with a free final
+        time; results have the problem's own ``n_x`` states.
     between_nodes : bool
         Also impose the state bounds and the path constraints at every Runge-Kutta
         substep inside each interval, and at the points between nodes where the
@@ -164,6 +172,8 @@ class Problem:
         Number of path constraints (0 without them).
     n_h : int
         Number of boundary conditions (0 without them).
+    clocked : Problem or None
+        With ``time_varying``, the same problem with the clock as a last state (what is solved); else None.
     boundary : BoundaryConditions or None
         The validated boundary conditions (:mod:`seqcvx.problem.boundary`): kinds, names, scales.
     free_final_time : bool
@@ -221,6 +231,7 @@ class Problem:
         boundary_jacobians: Callable[..., Any] | None = None,
         boundary_names: Sequence[str] | None = None,
         boundary_scale: Any = None,
+        time_varying: bool = False,
         n_p: int = 0,
         p_bounds: Any = None,
         p_scale: Any = None,
@@ -243,6 +254,9 @@ class Problem:
             raise ProblemDefinitionError("'path_jacobians' needs 'path_constraints'.")
         if not isinstance(between_nodes, (bool, np.bool_)):
             raise ProblemDefinitionError(f"'between_nodes' must be True or False, got {between_nodes!r}.")
+        if not isinstance(time_varying, (bool, np.bool_)):
+            raise ProblemDefinitionError(f"'time_varying' must be True or False, got {time_varying!r}.")
+        self.time_varying = bool(time_varying)
         x0 = np.asarray(x0, dtype=float)
         if x0.ndim != 1 or x0.size == 0:
             raise ProblemDefinitionError(f"'x0' must only have one dimension, got shape {x0.shape}.")
@@ -285,9 +299,21 @@ class Problem:
         self.control_units = labels(control_units, "control_units", self.n_u, None)
         self.parameter_units = labels(parameter_units, "parameter_units", self.n_p, None)
         self.name = str(name)
-        check_dynamics(self)
         self.path_constraints = path_constraints
         self.path_jacobians = path_jacobians
+        if self.time_varying:  # solved and simulated as the same problem with a clock state, which checks them
+            self.clocked: Problem | None = clocked(self, dict(
+                dynamics=dynamics, jacobians=jacobians, path_constraints=path_constraints,
+                path_jacobians=path_jacobians, path_names=path_names, path_scale=path_scale,
+                substeps=substeps if self.substeps_given else None,
+                boundary_constraints=boundary_constraints, boundary_kinds=boundary_kinds,
+                boundary_jacobians=boundary_jacobians, boundary_names=boundary_names, boundary_scale=boundary_scale))
+            self.n_g, self.path_names, self.path_scale = self.clocked.n_g, self.clocked.path_names, \
+                self.clocked.path_scale
+            self.boundary, self.n_h = self.clocked.boundary, self.clocked.n_h
+            return
+        self.clocked = None
+        check_dynamics(self)
         self.n_g = 0 if path_constraints is None else path_constraint_count(self)
         self.path_names = labels(path_names, "path_names", self.n_g, "g")
         self.path_scale = path_scale_in_use(self, path_scale)

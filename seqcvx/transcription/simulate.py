@@ -3,20 +3,21 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import ProblemDefinitionError
+from ..problem.clock import with_clock
 from ..problem.problem import Problem
 from .discretize import interval_note
 from .flow_model import FlowModel
 from .shooting import node_states, shooting_simulation
 
-__all__ = ["Simulation", "simulate", "check_problem", "check_controls", "check_parameters", "check_final_time",
-           "SIMULATION_METHODS"]
+__all__ = ["Simulation", "simulate", "without_clock", "check_problem", "check_controls", "check_parameters",
+           "check_final_time", "SIMULATION_METHODS"]
 
 #: The ways :func:`simulate` can integrate.
 SIMULATION_METHODS = ("shooting", "sequential")
@@ -291,14 +292,17 @@ def simulate(
         For controls, parameters, a final time, node states or options that do not fit ``problem``.
     """
     check_problem(problem)
+    if getattr(problem, "time_varying", False):  # the same problem with a clock state, seen without it
+        T = check_final_time(problem, final_time)
+        clocked = simulate(problem.clocked, u, final_time=final_time, parameters=parameters, rtol=rtol, atol=atol,
+                           samples=samples, method=method,
+                           x_nodes=None if x_nodes is None else with_clock(_nodes(problem, x_nodes), T))
+        return without_clock(clocked, problem.n_x)
     u = check_controls(problem, u)
     p = check_parameters(problem, parameters)
     T = check_final_time(problem, final_time)
     if x_nodes is not None:
-        x_nodes = np.asarray(x_nodes, dtype=float)
-        if x_nodes.shape != (problem.N + 1, problem.n_x):
-            raise ProblemDefinitionError(
-                f"'x_nodes' must have shape ({problem.N + 1}, {problem.n_x}), got {x_nodes.shape}.")
+        x_nodes = _nodes(problem, x_nodes)
     if method not in SIMULATION_METHODS:
         raise ProblemDefinitionError(f"'method' must be one of {SIMULATION_METHODS}, got {method!r}.")
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
@@ -336,6 +340,41 @@ def simulate(
                       path_violation=path, path_violation_time=path_time, final_time=T, parameters=p,
                       node_bound_violation=node_bound, node_bound_violation_time=node_bound_time,
                       node_path_violation=node_path, node_path_violation_time=node_path_time)
+
+
+def _nodes(problem: Problem, x_nodes: Any) -> np.ndarray:
+    """``x_nodes`` as a float array of the problem's shape (N + 1, n_x)."""
+    x_nodes = np.asarray(x_nodes, dtype=float)
+    if x_nodes.shape != (problem.N + 1, problem.n_x):
+        raise ProblemDefinitionError(
+            f"'x_nodes' must have shape ({problem.N + 1}, {problem.n_x}), got {x_nodes.shape}.")
+    return x_nodes
+
+
+def without_clock(simulation: Simulation, n_x: int) -> Simulation:
+    """A re-simulation of a clocked problem (:mod:`seqcvx.problem.clock`) as one of the user's ``n_x`` states.
+
+    Parameters
+    ----------
+    simulation : Simulation
+        Of the clocked problem: ``n_x + 1`` states, the clock last.
+    n_x : int
+        The user's states.
+
+    Returns
+    -------
+    Simulation
+        Every per-state array without the clock (its node error is in ``max_node_error`` still: 0 to rounding).
+    """
+    def cut(values: np.ndarray | None) -> np.ndarray | None:
+        return None if values is None else values[..., :n_x]
+
+    return replace(simulation, x=cut(simulation.x), x_fine=cut(simulation.x_fine),
+                   node_error=cut(simulation.node_error), terminal_error=cut(simulation.terminal_error),
+                   bound_violation=cut(simulation.bound_violation),
+                   bound_violation_time=cut(simulation.bound_violation_time),
+                   node_bound_violation=cut(simulation.node_bound_violation),
+                   node_bound_violation_time=cut(simulation.node_bound_violation_time))
 
 
 def _worst(violation: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
