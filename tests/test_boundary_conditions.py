@@ -21,36 +21,32 @@ from seqcvx.transcription.path import boundary_row_count, constraint_names
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
 
-THRUST, MASS_FLOW, DURATION = 0.1405, 0.0749, 3.32
-
-
-def _orbit(r: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Bryson & Ho's orbit transfer in (r, u, v, m), the angle φ of the thrust the control."""
-    radius, radial, tangential, mass = r[:, 0], r[:, 1], r[:, 2], r[:, 3]
-    acceleration = THRUST / mass
-    return np.stack([radial, tangential**2 / radius - 1.0 / radius**2 + acceleration * np.sin(u[:, 0]),
-                     -radial * tangential / radius + acceleration * np.cos(u[:, 0]), -MASS_FLOW + 0.0 * mass], axis=1)
+from published import attitude_slew, orbit_raising_circular  # noqa: E402
 
 
 def _orbit_problem(N: int = 60, **overrides) -> seqcvx.Problem:
-    options = dict(boundary_constraints=lambda x0, xN: np.array([xN[2] - np.sqrt(1.0 / xN[0])]),
-                   boundary_names=("circular",))
+    """Bryson & Ho's orbit transfer in (r, u, v, m), the circular orbit v = sqrt(1 / r) a boundary condition."""
+    options = dict(boundary_constraints=orbit_raising_circular.circular, boundary_names=("circular",))
     options.update(overrides)
-    return seqcvx.Problem(_orbit, np.array([1.0, 0.0, 1.0, 1.0]), n_u=1, horizon=DURATION, N=N,
-                          objective=lambda X, U: -X[-1, 0], constraints=lambda X, U: [X[-1, 1] == 0.0],
-                          state_names=("r", "u", "v", "m"), **options)
+    return seqcvx.Problem(orbit_raising_circular.dynamics, np.array([1.0, 0.0, 1.0, 1.0]), n_u=1,
+                          horizon=orbit_raising_circular.DURATION, N=N, objective=lambda X, U: -X[-1, 0],
+                          constraints=lambda X, U: [X[-1, 1] == 0.0], state_names=("r", "u", "v", "m"), **options)
+
+
+def _ipopt(spec) -> float:
+    import shooting_nlp
+
+    solution = shooting_nlp.solve_shooting(spec)
+    assert solution.success, solution.status
+    return float(solution.cost)
 
 
 def _ipopt_orbit(problem: seqcvx.Problem) -> float:
     import casadi as ca
-    import shooting_nlp
     from published.common import shooting_from
 
-    spec = shooting_from(problem, lambda X, U, T, P: -X[0, -1], terminal={1: 0.0},
-                         equalities=lambda X, U, T, P: [X[2, -1] - ca.sqrt(1.0 / X[0, -1])])
-    solution = shooting_nlp.solve_shooting(spec)
-    assert solution.success, solution.status
-    return float(solution.cost)
+    return _ipopt(shooting_from(problem, lambda X, U, T, P: -X[0, -1], terminal={1: 0.0},
+                                equalities=lambda X, U, T, P: [X[2, -1] - ca.sqrt(1.0 / X[0, -1])]))
 
 
 def test_the_orbit_transfer_to_a_circular_orbit_reaches_ipopts_radius():
@@ -62,6 +58,18 @@ def test_the_orbit_transfer_to_a_circular_orbit_reaches_ipopts_radius():
     x_final = result.simulation.x[-1]
     assert abs(x_final[2] - np.sqrt(1.0 / x_final[0])) <= 1e-7  # the re-simulated orbit is circular
     assert result.iterations <= 40
+
+
+@pytest.mark.slow  # 38 iterations (2 s), IPOPT 63 (3 s)
+def test_the_attitude_slew_turns_the_short_way_when_the_quaternion_is_free_in_sign():
+    # The final attitude of a 270° rotation, either sign of its quaternion: the body turns 90° the other way.
+    # Clarabel: with PIQP, the default, the subproblems hit PIQP's iteration limit from iteration 13 and the solve
+    # ends MAX_ITERATIONS (README, the published set).
+    result = seqcvx.solve(attitude_slew.problem(), solver="clarabel")
+    assert result.success, result.message
+    assert result.cost <= _ipopt(attitude_slew.reference()) * (1.0 + 1e-6)
+    q = result.simulation.x[-1, :4]
+    assert q @ attitude_slew.FINAL == pytest.approx(-1.0, abs=1e-6)  # -q_f: the short way round
 
 
 def test_given_boundary_jacobians_give_the_complex_step_iterates():

@@ -4,7 +4,8 @@ One module per problem, each with its :class:`~published.common.Case` (``CASE``)
 :class:`~seqcvx.Problem`, CasADi + IPOPT's NLP on the same transcription, the source and, where one exists, the
 published value.  :data:`VALIDATION` is a random third of them, drawn once before anything was tuned
 (``sorted(random.Random(18).sample(sorted(NAMES), len(NAMES) // 3))``) and fixed: the held-out part, looked at
-only to accept or reject a change made on the development part (:data:`DEVELOPMENT`).
+only to accept or reject a change made on the development part (:data:`DEVELOPMENT`).  The last two problems
+of :data:`NAMES` came with issue 20 (nonlinear boundary conditions), after the draw, and are development.
 
 Import with ``examples/`` on ``sys.path``: ``import published; published.cases("validation")``.
 """
@@ -21,8 +22,9 @@ __all__ = ["NAMES", "VALIDATION", "DEVELOPMENT", "PARTS", "case", "cases", "part
 NAMES = ("alp_rider", "beam", "bioreactor", "bryson_denham", "cart_pendulum", "cart_pole",
          "dielectrophoretic_particle", "double_oscillator", "ducted_fan", "electrical_vehicle", "hang_glider",
          "hanging_chain", "hypersensitive", "insurance", "jackson", "moonlander", "orbit_raising",
-         "planar_quadrotor", "quadrotor_ocp", "robbins", "space_shuttle", "ssto", "vanderpol_ocp", "zermelo")
-#: The held-out third (seed 18), fixed before any tuning.
+         "planar_quadrotor", "quadrotor_ocp", "robbins", "space_shuttle", "ssto", "vanderpol_ocp", "zermelo",
+         "orbit_raising_circular", "attitude_slew")
+#: The held-out third (seed 18) of the first 24, fixed before any tuning.
 VALIDATION = ("bryson_denham", "cart_pole", "dielectrophoretic_particle", "double_oscillator", "hang_glider",
               "jackson", "moonlander", "ssto")
 #: The part tuned on.
