@@ -114,6 +114,8 @@ def _groups(problem: Problem, user: UserProgram) -> list[_Group]:
     groups = [_Group(f"'constraints' item {i} ({text})", [constraint])
               for i, (text, constraint) in enumerate(zip(texts, user.constraints, strict=True))]
     for j, name in enumerate(problem.state_names):
+        if problem.free_start[j]:
+            continue
         value = problem.x0[j]
         groups.append(_Group(f"x0[{j}] = {value:g} (state {name!r}, X[0, {j}] is fixed to it)",
                              [X[0, j] == value / problem.x_scale[j]]))

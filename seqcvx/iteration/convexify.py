@@ -130,7 +130,7 @@ def _fold(A: np.ndarray, B: np.ndarray) -> np.ndarray:
 
 
 def riccati_convexify(G: np.ndarray, A: np.ndarray, B: np.ndarray, n_u: int, floor: float,
-                      mirror: float = 1.0) -> Convexified:
+                      mirror: float = 1.0, free_start: np.ndarray | None = None) -> Convexified:
     """An equal convex form of ``Σ_b ½ δ_bᵀ G_b δ_b`` on ``δx_{k+1} = A_k δx_k + B_k δw_k + d_k`` (any ``d``).
 
     Parameters
@@ -148,6 +148,8 @@ def riccati_convexify(G: np.ndarray, A: np.ndarray, B: np.ndarray, n_u: int, flo
     mirror : float
         A negative smallest eigenvalue ``λ`` of a reduced Hessian is raised to ``max(floor, mirror |λ|)``:
         1 mirrors it, 0 lifts it to the floor only.
+    free_start : ndarray of bool, shape (n_x,), optional
+        The components of ``δx_0`` that are free (a free initial state); the others are 0.
 
     Returns
     -------
@@ -212,11 +214,12 @@ def riccati_convexify(G: np.ndarray, A: np.ndarray, B: np.ndarray, n_u: int, flo
     blown = np.flatnonzero(~(growth <= GROWTH * scale))
     if blown.size:
         raise OverflowError(f"the Riccati recursion grew beyond {GROWTH:g} times the blocks at stage {blown[-1]}")
-    if n_q:  # what remains is ½ ξ_0ᵀ P_0 ξ_0 with ξ_0 = (0, δq): the reduced Hessian of q
-        values, vectors = np.linalg.eigh(cost_to_go[0, n:, n:])
+    start = np.r_[np.flatnonzero(np.zeros(n, bool) if free_start is None else free_start), np.arange(n, n_xi)]
+    if start.size:  # what remains is ½ ξ_0ᵀ P_0 ξ_0, ξ_0 = (δx_0, δq), δx_0 zero but where free: their reduced Hessian
+        values, vectors = np.linalg.eigh(cost_to_go[0][np.ix_(start, start)])
         least = max(floor, RELATIVE_FLOOR * float(np.abs(values).max(initial=0.0)))
         kept = np.where(values < -least, -values, np.maximum(values, least))
-        blocks[0, n:n_xi, n:n_xi] += (vectors * kept) @ vectors.T
-        regularisation[0, n:n_xi, n:n_xi] = (vectors * (kept - values)) @ vectors.T
+        blocks[0][np.ix_(start, start)] += (vectors * kept) @ vectors.T
+        regularisation[0][np.ix_(start, start)] = (vectors * (kept - values)) @ vectors.T
     return Convexified(blocks=blocks[:, back][:, :, back], regularisation=regularisation[:, back][:, :, back],
                        cost_to_go=cost_to_go, terminal=G[N].copy(), A=A, B=B)

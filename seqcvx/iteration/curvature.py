@@ -167,12 +167,13 @@ def lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, base: n
     size = n + n_w
     moved_x = np.repeat(x[None], size, axis=0)
     moved_w = np.repeat(w[None], size, axis=0)
+    first = np.where(model.problem.free_start, 0, 1)  # a fixed x0 component never moves
     for j in range(n):
-        moved_x[j, 1:, j] += FD_STEP * model.x_scale[j]  # x0 is fixed: the first block never moves it
+        moved_x[j, first[j]:, j] += FD_STEP * model.x_scale[j]
     for j in range(n_w):
         moved_w[n + j, :, j] += FD_STEP * model.w_scale[j]
     hessian = ((gradients(moved_x, moved_w) - base) / FD_STEP).transpose(1, 2, 0)  # column j: direction j
-    return _fixed_start(0.5 * (hessian + hessian.transpose(0, 2, 1)), n)
+    return _fixed_start(0.5 * (hessian + hessian.transpose(0, 2, 1)), model.problem.free_start)
 
 
 def exact_hessians_apply(model: FlowModel, rows: ElasticRows | None, points: ConstraintPoints) -> bool:
@@ -272,7 +273,7 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
     if not np.all(np.isfinite(hessian)):
         return None
     scale = np.concatenate([model.x_scale, model.w_scale])
-    return _fixed_start(hessian * scale[None, :, None] * scale[None, None, :], n)
+    return _fixed_start(hessian * scale[None, :, None] * scale[None, None, :], problem.free_start)
 
 
 def boundary_hessian(model: FlowModel, xN: np.ndarray, w: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
@@ -324,8 +325,9 @@ def boundary_hessian(model: FlowModel, xN: np.ndarray, w: np.ndarray, multiplier
     return 0.5 * (hessian + hessian.T)
 
 
-def _fixed_start(hessian: np.ndarray, n: int) -> Curvature:
-    """The symmetric blocks ``hessian`` (N + 1, n_b, n_b) with no curvature along the fixed x̂_0 (made positive
-    semidefinite by :attr:`Curvature.blocks` where needed)."""
-    hessian[0, :n, :] = hessian[0, :, :n] = 0.0  # x̂_0 = x0 / x_scale is fixed: no curvature along it
+def _fixed_start(hessian: np.ndarray, free_start: np.ndarray) -> Curvature:
+    """The symmetric blocks ``hessian`` (N + 1, n_b, n_b) with no curvature along x̂_0's fixed components (made
+    positive semidefinite by :attr:`Curvature.blocks` where needed)."""
+    fixed = np.flatnonzero(~free_start)
+    hessian[0, fixed, :] = hessian[0, :, fixed] = 0.0  # x̂_0 = x0 / x_scale is fixed there: no curvature along it
     return Curvature(raw=hessian)

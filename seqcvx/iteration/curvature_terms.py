@@ -170,7 +170,8 @@ class CurvatureTerms:
         G[:-1, controls, controls] += prox
         q = np.arange(n + n_u, G.shape[1])
         G[:-1, q, q] += prox  # w ||dq||^2 = sum over the N intervals of (w / N) ||dq||^2
-        convex = _recursion(G, A_hat, B_hat, n_u, prox, mirror)
+        free = self.problem.free_start
+        convex = _recursion(G, A_hat, B_hat, n_u, prox, mirror, free)
         C = layout.terminal_rows
         if C.size and (convex is None or np.any(convex.regularisation)):
             # The recursion had to lift a stage (or overflowed) without the terminal equalities, which it does not
@@ -178,7 +179,7 @@ class CurvatureTerms:
             # kept where it does (only then: the large term costs an interior-point solver accuracy, Clarabel's on
             # the car at N = 20 1e-6; and one that still lifts is no better measured on the development part).
             G[N] += TERMINAL_WEIGHT * float(np.abs(G).max()) * (C.T @ C)
-            terminal = _recursion(G, A_hat, B_hat, n_u, prox, mirror)
+            terminal = _recursion(G, A_hat, B_hat, n_u, prox, mirror, free)
             if terminal is not None and not np.any(terminal.regularisation):
                 convex = terminal
         if convex is None:
@@ -187,11 +188,11 @@ class CurvatureTerms:
 
 
 def _recursion(G: np.ndarray, A_hat: np.ndarray, B_hat: np.ndarray, n_u: int, floor: float,
-               mirror: float) -> Convexified | None:
+               mirror: float, free_start: np.ndarray) -> Convexified | None:
     """:func:`~seqcvx.iteration.convexify.riccati_convexify`, or None where it overflows or is not finite."""
     try:
         with np.errstate(all="ignore"):
-            convex = riccati_convexify(G, A_hat, B_hat, n_u, floor, mirror)
+            convex = riccati_convexify(G, A_hat, B_hat, n_u, floor, mirror, free_start)
     except (OverflowError, np.linalg.LinAlgError):
         return None
     return convex if np.all(np.isfinite(convex.blocks)) else None

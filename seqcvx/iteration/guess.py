@@ -141,13 +141,14 @@ def initial_reference(problem: Problem, model: FlowModel,
 
 
 def _checked_states(problem: Problem, x: Any, label: str) -> np.ndarray:
-    """The guess's node states ``x`` (N + 1, n_x) as a new float array, checked: shape, finite, ``x[0] == x0``."""
+    """The guess's node states ``x`` (N + 1, n_x) as a new float array, checked: shape, finite, ``x[0] == x0``
+    (where it is fixed)."""
     x = np.array(x, dtype=float)
     if x.shape != (problem.N + 1, problem.n_x):
         raise ProblemDefinitionError(f"'{label}' must have shape ({problem.N + 1}, {problem.n_x}), got {x.shape}.")
     if not np.all(np.isfinite(x)):
         raise ProblemDefinitionError(f"'{label}' must be finite.")
-    differs = np.flatnonzero(~np.isclose(x[0], problem.x0))
+    differs = np.flatnonzero(~np.isclose(x[0], problem.x0) & ~problem.free_start)
     if differs.size:
         components = "; ".join(f"state {j} ({problem.state_names[j]!r}) is {x[0, j]:.6g} instead of "
                                f"{problem.x0[j]:.6g}" for j in differs)

@@ -189,8 +189,8 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
     virtual_weight : float
         The L1 penalty weight the penalised columns get in ``q_user``.
     boxed : bool
-        With the rows of a hard trust region ``|ẑ - z̄̂| <= Δ`` on the states of nodes 1..N, the controls and
-        ``q`` (their right-hand sides written each iteration, :attr:`Layout.box_rows`).
+        With the rows of a hard trust region ``|ẑ - z̄̂| <= Δ`` on the states of nodes 1..N (and node 0's free
+        ones), the controls and ``q`` (their right-hand sides written each iteration, :attr:`Layout.box_rows`).
 
     Returns
     -------
@@ -228,8 +228,9 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
     first_B = placed()
     add(dyn_row[:, :, None], wcol[:, None, :], 1.0)  # placeholders for -B (N, n, n_w)
     row = N * n
-    add(row + np.arange(n), xcol[0], 1.0)  # initial state
-    row += n
+    fixed = np.flatnonzero(~problem.free_start)
+    add(row + np.arange(fixed.size), xcol[0][fixed], 1.0)  # the initial state's fixed components
+    row += fixed.size
     user_zero = row
     row += dims.zero
     zero_rows = row
@@ -247,16 +248,21 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
         add(row + np.arange(R), buffers, -1.0)
     row += R
     b_parts = []
+    start = xcol[0][None, :]  # the bounds hold at node 0 on the free components of x0
+    bounded_x = np.where(np.concatenate([problem.free_start[None, :], np.ones((N, n), dtype=bool)]), xcol, -1)
     for variables, (lower, upper), scale in (
-            (xcol[1:], problem.x_bounds, problem.x_scale), (columns.u, problem.u_bounds, problem.u_scale),
+            (xcol[1:] if not problem.free_start.any() else bounded_x, problem.x_bounds, problem.x_scale),
+            (columns.u, problem.u_bounds, problem.u_scale),
             (columns.q[None, :], q_bounds(problem), model.w_scale[problem.n_u:])):
         for j in range(scale.size):
             for sign, bound in ((1.0, upper[j]), (-1.0, lower[j])):
                 if np.isfinite(bound):
-                    add(row + np.arange(variables.shape[0]), variables[:, j], sign)
-                    b_parts.append(np.full(variables.shape[0], sign * bound / scale[j]))
-                    row += variables.shape[0]
-    box_cols = np.concatenate([xcol[1:].ravel(), columns.u.ravel(), columns.q]) if boxed else np.zeros(0, int)
+                    where = variables[:, j][variables[:, j] >= 0]  # (node 0's fixed states have no bound rows)
+                    add(row + np.arange(where.size), where, sign)
+                    b_parts.append(np.full(where.size, sign * bound / scale[j]))
+                    row += where.size
+    box_cols = np.concatenate([start[0][problem.free_start], xcol[1:].ravel(), columns.u.ravel(), columns.q]) \
+        if boxed else np.zeros(0, int)
     box_rows = slice(row, row + 2 * box_cols.size)
     if boxed:  # z <= z̄ + Δ, then -z <= -(z̄ - Δ)
         add(row + np.arange(box_cols.size), box_cols, 1.0)
@@ -288,7 +294,7 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
     position[order] = np.arange(order.size)
 
     b = np.zeros(n_rows)
-    b[N * n : N * n + n] = problem.x0 / problem.x_scale
+    b[N * n : N * n + fixed.size] = (problem.x0 / problem.x_scale)[fixed]
     b[user_zero:zero_rows] = form.b[: dims.zero]
     if b_parts:
         b[elastic.stop : box_rows.start] = np.concatenate(b_parts)

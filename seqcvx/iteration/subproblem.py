@@ -251,7 +251,8 @@ class Subproblem:
             if correction is not None:
                 layout.b[layout.elastic_rows] -= correction[1]
         if math.isfinite(radius):
-            centre = np.concatenate([xs[1:].ravel(), ws[:, : self.problem.n_u].ravel(), ws[0, self.problem.n_u:]])
+            centre = np.concatenate([xs[0][self.problem.free_start], xs[1:].ravel(), ws[:, : self.problem.n_u].ravel(),
+                                     ws[0, self.problem.n_u:]])
             layout.b[layout.box_rows] = np.concatenate([centre + radius, radius - centre])
         weight = 2.0 * trust_weight / N  # (w / N) ||z - r||^2 = ½ zᵀ (2w/N) z - (2w/N) rᵀ z + const
         layout.P.data[:] = objective_weight * layout.P_user + weight * layout.P_diag

@@ -113,7 +113,9 @@ def clocked(problem: Any, given: dict[str, Any]) -> Any:
     objective, constraints = problem.objective, problem.constraints
     lower, upper = problem.x_bounds
     result = Problem(
-        clocked_dynamics, np.append(problem.x0, 0.0), n_u=problem.n_u, horizon=problem.horizon, N=problem.N,
+        clocked_dynamics, [*(None if free else value for value, free in zip(problem.x0, problem.free_start,
+                                                                          strict=True)), 0.0],
+        n_u=problem.n_u, horizon=problem.horizon, N=problem.N,
         objective=lambda X, U, *rest: objective(X[:, :n], U, *rest),
         constraints=None if constraints is None else (lambda X, U, *rest: constraints(X[:, :n], U, *rest)),
         jacobians=None if jacobians is None else clocked_jacobians,

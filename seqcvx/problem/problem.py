@@ -53,7 +53,10 @@ class Problem:
         time is free.  Without ``jacobians`` it must also accept complex arrays (it is
         differentiated by complex step: use ``numpy`` arithmetic, not ``abs`` or ``maximum``).
     x0 : array_like, shape (n_x,)
-        Initial state, fixed.
+        Initial state, fixed; ``None`` for a component left free (a decision variable at the first
+        node, within ``x_bounds``, which then hold at node 0 too; guessed at the middle of its
+        bounds, 0 where unbounded, or from ``initial_guess``'s states).  Not with
+        ``boundary_constraints`` yet.
     n_u : int
         Number of controls.
     horizon : float or (float, float)
@@ -170,6 +173,8 @@ class Problem:
         Number of states, the length of ``x0``.
     n_g : int
         Number of path constraints (0 without them).
+    free_start : ndarray of bool, shape (n_x,)
+        The components of ``x0`` left free (``x0`` holds their guess).
     n_h : int
         Number of boundary conditions (0 without them).
     clocked : Problem or None
@@ -257,11 +262,18 @@ class Problem:
         if not isinstance(time_varying, (bool, np.bool_)):
             raise ProblemDefinitionError(f"'time_varying' must be True or False, got {time_varying!r}.")
         self.time_varying = bool(time_varying)
-        x0 = np.asarray(x0, dtype=float)
+        given_x0 = x0
+        items = list(np.asarray(x0, dtype=object)) if np.ndim(x0) == 1 else None
+        free_start = np.array([item is None for item in items], dtype=bool) if items is not None else None
+        try:
+            x0 = np.asarray(x0 if items is None else [0.0 if item is None else item for item in items], dtype=float)
+        except (TypeError, ValueError) as error:
+            raise ProblemDefinitionError(f"'x0' must be numbers or None (a free component), got {given_x0!r}.") \
+                from error
         if x0.ndim != 1 or x0.size == 0:
             raise ProblemDefinitionError(f"'x0' must only have one dimension, got shape {x0.shape}.")
         if not np.all(np.isfinite(x0)):
-            raise ProblemDefinitionError(f"'x0' must be finite, got {x0}.")
+            raise ProblemDefinitionError(f"'x0' must be finite (None for a free component), got {given_x0!r}.")
         self.n_u = count(n_u, "n_u", 1)
         self.N = count(N, "N", 1)
         self.n_p = count(n_p, "n_p", 0)
@@ -274,15 +286,17 @@ class Problem:
             substeps = max(2, 2 * math.ceil(_RK_STEPS_PER_HORIZON / (2 * self.N)))
 
         self.dynamics = dynamics
-        self.x0 = x0
         self.n_x = x0.size
         self.objective = objective
         self.constraints = constraints
         self.jacobians = jacobians
         self.x_bounds = bounds(x_bounds, "x_bounds", self.n_x)
+        self.free_start = free_start
+        x0 = np.where(free_start, _middle(self.x_bounds), x0)  # a free component's guess: its bounds' middle
+        self.x0 = x0
         self.u_bounds = bounds(u_bounds, "u_bounds", self.n_u)
         self.p_bounds = bounds(p_bounds, "p_bounds", self.n_p)
-        outside = np.flatnonzero((x0 < self.x_bounds[0]) | (x0 > self.x_bounds[1]))
+        outside = np.flatnonzero(((x0 < self.x_bounds[0]) | (x0 > self.x_bounds[1])) & ~free_start)
         if outside.size:
             raise ProblemDefinitionError(f"'x0' violates 'x_bounds' at state {outside[0]}: {x0[outside[0]]}.")
         self.x_scale = scale(x_scale, "x_scale", self.x_bounds)
@@ -301,6 +315,10 @@ class Problem:
         self.name = str(name)
         self.path_constraints = path_constraints
         self.path_jacobians = path_jacobians
+        if boundary_constraints is not None and free_start.any():
+            raise ProblemDefinitionError("'boundary_constraints' with components of 'x0' left free (None) is not "
+                                         "supported yet: fix x0, or write conditions on the first node as convex "
+                                         "'constraints' on X[0].")
         if self.time_varying:  # solved and simulated as the same problem with a clock state, which checks them
             self.clocked: Problem | None = clocked(self, dict(
                 dynamics=dynamics, jacobians=jacobians, path_constraints=path_constraints,
@@ -354,6 +372,23 @@ class Problem:
         if self.boundary is not None:
             rescaled.boundary = self.boundary.rescaled((rescaled.x_scale, self.final_time_scale, self.p_scale))
         return rescaled
+
+    def with_initial_state(self, x0: np.ndarray) -> Problem:
+        """A copy of the problem whose free initial components (``free_start``) take the values of ``x0``.
+
+        Parameters
+        ----------
+        x0 : ndarray, shape (n_x,)
+            An initial state (its fixed components are ignored).
+
+        Returns
+        -------
+        Problem
+            A shallow copy: the same functions, bounds, scales and names.
+        """
+        started = copy.copy(self)
+        started.x0 = np.where(self.free_start, np.asarray(x0, dtype=float), self.x0)
+        return started
 
     def with_substeps(self, substeps: int) -> Problem:
         """A copy of the problem whose flow takes another number of Runge-Kutta 4 steps per interval.

@@ -264,7 +264,8 @@ def simulate(
     u : array_like, shape (N, n_u)
         Controls, ``u[k]`` held on ``[t_k, t_{k+1})``.
     x_nodes : ndarray, shape (N + 1, n_x), optional
-        Node states to compare against (for example a solution's ``x``).
+        Node states to compare against (for example a solution's ``x``); the free components of ``x0``
+        (``problem.free_start``) start at ``x_nodes[0]``, else at their guess ``problem.x0``.
     final_time : float, optional
         The final time [s] when it is free (by default the middle of its bounds).
     parameters : array_like, shape (n_p,), optional
@@ -303,6 +304,8 @@ def simulate(
     T = check_final_time(problem, final_time)
     if x_nodes is not None:
         x_nodes = _nodes(problem, x_nodes)
+        if problem.free_start.any():  # the free components of x0 start where the nodes do
+            problem = problem.with_initial_state(x_nodes[0])
     if method not in SIMULATION_METHODS:
         raise ProblemDefinitionError(f"'method' must be one of {SIMULATION_METHODS}, got {method!r}.")
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
