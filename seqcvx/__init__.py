@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from .iteration.derivative_check import check_derivatives
     from .iteration.solve import solve
     from .models import brachistochrone, double_integrator, electric_car, seed_pulse, van_der_pol
+    from .problem.phases import Phases
     from .problem.problem import Problem
     from .results.result import Iterate, Result, Status
     from .results.result_file import load_result
@@ -22,8 +23,8 @@ if TYPE_CHECKING:
     from .transcription.simulate import Simulation, simulate
 
 __all__ = [
-    "Problem", "solve", "simulate", "check_derivatives", "Result", "Status", "Iterate", "Simulation", "load_result",
-    "sweep", "SweepTable", "SweepRow",
+    "Problem", "Phases", "solve", "simulate", "check_derivatives", "Result", "Status", "Iterate", "Simulation",
+    "load_result", "sweep", "SweepTable", "SweepRow",
     "electric_car", "seed_pulse", "van_der_pol", "double_integrator", "brachistochrone",
     "ProblemDefinitionError", "DynamicsError", "ConstraintError", "SolverUnavailableError", "TracingError",
 ]
@@ -31,7 +32,8 @@ __version__ = "0.1.0"
 
 #: The module (relative to this package) that defines each public name.
 _SOURCES = {
-    "Problem": ".problem.problem", "solve": ".iteration.solve", "simulate": ".transcription.simulate",
+    "Problem": ".problem.problem", "Phases": ".problem.phases", "solve": ".iteration.solve",
+    "simulate": ".transcription.simulate",
     "check_derivatives": ".iteration.derivative_check", "Result": ".results.result", "Status": ".results.result",
     "Iterate": ".results.result", "Simulation": ".transcription.simulate", "load_result": ".results.result_file",
     "sweep": ".sweeps.sweep", "SweepTable": ".sweeps.table", "SweepRow": ".sweeps.table",

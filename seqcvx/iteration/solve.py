@@ -14,12 +14,14 @@ import numpy as np
 from ..backends import SOLVED
 from ..errors import NonFiniteError, ProblemDefinitionError
 from ..evaluation.engine import ENGINES, EngineChoice
+from ..problem.phases import Phases
 from ..problem.problem import Problem
 from ..results.iteration_log import log_header, log_iterate, log_note, log_summary, verbose_output
 from ..results.result import Iterate, Result, Status
 from ..transcription.discretize import DERIVATIVES, Derivatives, Discretization, discretize, discretize_many
 from ..transcription.flow_model import FlowModel
 from ..transcription.path import ConstraintPoints, constraint_names, linearise_constraints, worst_points
+from ..transcription.phase_guess import phase_guess
 from ..transcription.simulate import Simulation, check_problem, simulate, without_clock
 from .convex_feasibility import contradiction
 from .curvature import (
@@ -191,7 +193,7 @@ def _annotate(note: str) -> Iterator[None]:
 
 
 def solve(
-    problem: Problem,
+    problem: Problem | Phases,
     *,
     solver: str = "auto",
     initial_guess: Any = None,
@@ -236,8 +238,10 @@ def solve(
 
     Parameters
     ----------
-    problem : Problem
-        The problem to solve.
+    problem : Problem or Phases
+        The problem to solve; several phases are stacked into one (:class:`~seqcvx.Phases`), their guess
+        simulated phase after phase when ``initial_guess`` is None, the result's :attr:`~seqcvx.Result.phases`
+        their views.
     solver : str
         Convex solver for the subproblems: ``"auto"`` (default: PIQP when the subproblems are
         QPs, Clarabel when the user's constraints need other cones; the choice is in the log's
@@ -369,6 +373,9 @@ def solve(
     constraints or callback propagates unchanged, with a note naming the iteration and,
     for the dynamics, the interval where it was raised.
     """
+    if isinstance(problem, Phases):  # the phases stacked into one problem, guessed phase after phase
+        initial_guess = phase_guess(problem) if initial_guess is None else initial_guess
+        problem = problem.problem
     check_problem(problem)
     with verbose_output(verbose):
         settings = Settings(max_iterations=max_iterations, step_tol=step_tol, cost_tol=cost_tol,

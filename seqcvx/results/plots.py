@@ -31,7 +31,7 @@ if TYPE_CHECKING:
     from ..problem.problem import Problem
     from ..transcription.simulate import Simulation
 
-__all__ = ["plot_panels", "plot_result", "plot_convergence", "plot_path", "ANGLE_UNITS"]
+__all__ = ["plot_panels", "plot_result", "plot_phases", "plot_convergence", "plot_path", "ANGLE_UNITS"]
 
 #: The units of an angle, each with the size of one turn in it: a state in one of them may be drawn wrapped.
 ANGLE_UNITS: dict[str, float] = {"rad": 2.0 * math.pi, "deg": 360.0}
@@ -327,6 +327,55 @@ def plot_result(
         title = f"{problem.name}: cost {float(result.cost):.6g} ({result.status.name.lower()})"
     return plot_panels(problem, result.simulation, panels=panels, title=title, x_nodes=result.x,
                        wrap_angles=wrap_angles)
+
+
+def plot_phases(views: Sequence, *, title: str) -> Figure:
+    """Every phase of a multi-phase solution on one time axis: a panel per control name, then per state name
+    (the phases' own names: a state of the same name in several phases is one curve, broken at the junctions
+    where a link makes it jump), each phase's re-simulated curve, nodes and controls over its own time span, the
+    junctions dotted.
+
+    Parameters
+    ----------
+    views : sequence of PhaseView
+        The phases (:func:`seqcvx.results.phase_views.phase_views`).
+    title : str
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    controls = list(dict.fromkeys(name for view in views for name in view.control_names))
+    states = list(dict.fromkeys(name for view in views for name in view.state_names))
+    names = [("u", name) for name in controls] + [("x", name) for name in states]
+    fig = Figure(figsize=(10.0, 1.0 + 2.1 * len(names)), layout="constrained")
+    axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+    colours = [f"C{i % 10}" for i in range(len(views))]
+    for ax, (kind, name) in zip(axes, names, strict=True):
+        for view, colour in zip(views, colours, strict=True):
+            own = view.control_names if kind == "u" else view.state_names
+            if name not in own:
+                continue
+            j = own.index(name)
+            if kind == "u":
+                ax.step(view.t, np.append(view.u[:, j], view.u[-1, j]), where="post", color=colour, label=view.name)
+            else:
+                ax.plot(view.t_fine, view.x_fine[:, j], color=colour, label=view.name)
+                if _markers_visible(ax, len(views) * view.t.size):
+                    ax.plot(view.t, view.x[:, j], "o", markersize=_MARKER_SIZE, color=colour)
+        for view in views[1:]:
+            ax.axvline(view.start, color="0.6", linestyle=":", linewidth=1.0)
+        units = {u for view in views for n, u in zip(view.control_names if kind == "u" else view.state_names,
+                                                     view.control_units if kind == "u" else view.state_units,
+                                                     strict=True) if n == name}
+        ax.set_ylabel(_label(name, units.pop() if len(units) == 1 else ""))
+        ax.grid(True, alpha=0.4)
+        _legend(ax)
+    axes[-1].set_xlabel("Time [s]")
+    axes[-1].set_xlim(views[0].t[0], views[-1].t[-1])
+    fig.suptitle(title)
+    return fig
 
 
 def _state_index(problem: Problem, state: str | int, name: str) -> int:

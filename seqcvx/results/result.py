@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .archive import write_archive
+from .phase_views import PhaseView, phase_views
 from .saved_problem import SavedProblem
 
 if TYPE_CHECKING:
@@ -210,6 +211,12 @@ class Result:
             f"max_node_error={self.simulation.max_node_error:.3g})"
         )
 
+    @property
+    def phases(self) -> list[PhaseView]:
+        """Each phase of a solve of :class:`~seqcvx.Phases` in its own states and physical time, one after the
+        other (:mod:`seqcvx.results.phase_views`); empty for a single problem."""
+        return phase_views(self)
+
     def save(self, path: str | os.PathLike) -> Path:
         """Write the result to a portable ``.npz`` file; :func:`seqcvx.load_result` reads it back.
 
@@ -234,7 +241,9 @@ class Result:
     def plot(self, *, panels: Sequence[Sequence[str]] | None = None, title: str | None = None,
              wrap_angles: bool | str | Sequence[str] | None = None) -> Figure:
         """Figure of the solution: states and controls against time, with their bounds,
-        the nodes, and the re-simulated curves between them (see :func:`seqcvx.results.plots.plot_result`).
+        the nodes, and the re-simulated curves between them (see :func:`seqcvx.results.plots.plot_result`); a
+        multi-phase solution's phases on one time axis (:func:`seqcvx.results.plots.plot_phases`) unless
+        ``panels`` names the stacked problem's own.
 
         Parameters
         ----------
@@ -252,8 +261,12 @@ class Result:
         -------
         matplotlib.figure.Figure
         """
-        from .plots import plot_result
+        from .plots import plot_phases, plot_result
 
+        views = self.phases
+        if views and panels is None:  # several phases: on one time axis, each in its own names
+            return plot_phases(views, title=title or f"{self.problem.name}: cost {float(self.cost):.6g} "
+                                                     f"({self.status.name.lower()})")
         return plot_result(self, self.problem, panels=panels, title=title, wrap_angles=wrap_angles)
 
     def plot_path(self, x: str | int, y: str | int, **options: object) -> Figure:

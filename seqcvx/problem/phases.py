@@ -1,0 +1,173 @@
+"""Several phases solved as one problem: :class:`Phases`.
+
+Each phase is a :class:`~seqcvx.Problem` with its own dynamics, states, controls, bounds, objective, constraints,
+path constraints and duration (fixed, or free within its bounds).  They are stacked side by side on one
+normalised time ``τ ∈ [0, 1]`` (the parallel form of a multi-phase transcription): phase ``i`` integrates its
+dynamics dilated by its duration, ``dx_i/dτ = T_i f_i(x_i, u_i)``, each free duration a design parameter of the
+stacked problem, so that one subproblem per iteration carries every phase (one block-structured program, one set of
+penalties and one trust region).  A later phase starts free (its ``x0`` given as ``None`` where the link sets it) and
+is tied to the end of the one before by its link: all states continuous by default, or any linear relation
+``link(x_end, x_start) -> list of cvxpy constraints`` (a jump, a mass dropped).  The re-simulation verifies every
+phase from its own start; :attr:`seqcvx.Result.phases` gives each phase's view in physical time, one after the
+other.  In this version the phases share N and take no design parameters, boundary conditions or time as an
+argument of their own.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import cvxpy as cp
+import numpy as np
+
+from ..errors import ProblemDefinitionError
+from .problem import Problem
+
+__all__ = ["Phases"]
+
+Link = Callable[[cp.Expression, cp.Expression], Sequence[cp.Constraint]]
+
+
+class Phases:
+    """A sequence of phases linked end to start, solved by :func:`seqcvx.solve` as one problem.
+
+    Parameters
+    ----------
+    phases : sequence of Problem
+        The phases in order, each with its dynamics, ``x0`` (the first phase's start; a later phase's ``x0`` is
+        ``None`` where its link sets it, a number where it is fixed besides), grid, duration (``horizon``: fixed, or
+        a pair for a free one), bounds, objective (called with the phase's ``X``, ``U`` and, for a free duration,
+        ``T``) and constraints.  They must share ``N``.
+    links : sequence of callable or None, optional
+        One per junction (``len(phases) - 1``): ``None`` for continuity of every state (the phases on both sides
+        then have the same states), or ``link(x_end, x_start) -> list of cvxpy constraints``, linear, on the last
+        node of the phase before (a cvxpy vector of its ``n_x``) and the first node of the next.
+    name : str
+        The name of the whole.
+
+    Attributes
+    ----------
+    phases : tuple of Problem
+        The phases.
+    problem : Problem
+        The stacked problem :func:`seqcvx.solve` solves (its ``phase_*`` attributes describe the stacking; its
+        guess, built by :func:`seqcvx.solve` when none is given, is each phase's default controls and duration
+        with its states simulated from where the phase before ends:
+        :func:`seqcvx.transcription.phase_guess.phase_guess`).
+    """
+
+    def __init__(self, phases: Sequence[Problem], links: Sequence[Link | None] | None = None, *,
+                 name: str = "phases") -> None:
+        phases = tuple(phases)
+        if not phases or not all(isinstance(phase, Problem) for phase in phases):
+            raise ProblemDefinitionError(f"'phases' must be a non-empty sequence of seqcvx.Problem, got {phases!r}.")
+        links = (None,) * (len(phases) - 1) if links is None else tuple(links)
+        if len(links) != len(phases) - 1:
+            raise ProblemDefinitionError(f"'links' must give one link per junction, {len(phases) - 1}, got "
+                                         f"{len(links)}.")
+        N = phases[0].N
+        for i, phase in enumerate(phases):
+            label = f"phase {i} ({phase.name!r})"
+            if phase.N != N:
+                raise ProblemDefinitionError(f"{label} has N = {phase.N}, phase 0 N = {N}: the phases share N.")
+            for what, present in (("design parameters (n_p)", phase.n_p), ("boundary_constraints", phase.n_h),
+                                  ("time_varying dynamics", phase.time_varying), ("jacobians", phase.jacobians),
+                                  ("path_jacobians", phase.path_jacobians)):
+                if present:
+                    raise ProblemDefinitionError(f"{label} has {what}: not supported in a phase yet.")
+        for i, link in enumerate(links):
+            before, after = phases[i], phases[i + 1]
+            if link is None and before.n_x != after.n_x:
+                raise ProblemDefinitionError(
+                    f"link {i} is continuity of every state, but phase {i} has {before.n_x} states and phase {i + 1} "
+                    f"{after.n_x}: give a link(x_end, x_start) for phases of different states.")
+            if link is not None and not callable(link):
+                raise ProblemDefinitionError(f"link {i} must be None or callable as link(x_end, x_start), got "
+                                             f"{link!r}.")
+        self.phases, self.links, self.name = phases, links, str(name)
+        self.problem = _stacked(phases, links, self.name)
+
+
+def _labels(phases: tuple[Problem, ...]) -> list[str]:
+    """A prefix per phase: its name where the names differ, ``phase<i>`` otherwise."""
+    names = [phase.name for phase in phases]
+    return names if len(set(names)) == len(names) else [f"phase{i}" for i in range(len(phases))]
+
+
+def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...], name: str) -> Problem:
+    """The phases side by side on ``τ ∈ [0, 1]``, free durations as parameters (see the module docstring)."""
+    x_at = np.cumsum([0] + [phase.n_x for phase in phases])
+    u_at = np.cumsum([0] + [phase.n_u for phase in phases])
+    free = [phase.free_final_time for phase in phases]
+    duration_index = np.cumsum(free) - 1  # the parameter of each free duration
+    fixed = np.array([np.nan if f else float(phase.horizon) for f, phase in zip(free, phases, strict=True)])
+    states = [slice(int(a), int(b)) for a, b in zip(x_at[:-1], x_at[1:], strict=True)]
+    controls = [slice(int(a), int(b)) for a, b in zip(u_at[:-1], u_at[1:], strict=True)]
+
+    def durations(p: Any, i: int) -> Any:
+        return p[:, duration_index[i]] if free[i] else fixed[i]
+
+    def dynamics(x: np.ndarray, u: np.ndarray, *p: np.ndarray) -> np.ndarray:
+        parts = []
+        for i, phase in enumerate(phases):
+            T = durations(p[0], i) if p else fixed[i]
+            rate = np.asarray(phase.dynamics(x[:, states[i]], u[:, controls[i]]))
+            parts.append(rate * (T[:, None] if free[i] else T))
+        return np.concatenate(parts, axis=1)
+
+    with_paths = [i for i, phase in enumerate(phases) if phase.n_g]
+
+    def path(x: np.ndarray, u: np.ndarray, *p: np.ndarray) -> np.ndarray:
+        return np.concatenate([np.asarray(phases[i].path_constraints(x[:, states[i]], u[:, controls[i]]))
+                               for i in with_paths], axis=1)
+
+    def arguments(i: int, X: Any, U: Any, P: Any) -> tuple[Any, ...]:
+        return (X[:, states[i]], U[:, controls[i]]) + ((P[duration_index[i]],) if free[i] else ())
+
+    def objective(X: Any, U: Any, *P: Any) -> Any:
+        return sum(phase.objective(*arguments(i, X, U, P[0] if P else None)) for i, phase in enumerate(phases))
+
+    def constraints(X: Any, U: Any, *P: Any) -> list[Any]:
+        found: list[Any] = []
+        for i, phase in enumerate(phases):
+            if phase.constraints is not None:
+                found.extend(phase.constraints(*arguments(i, X, U, P[0] if P else None)))
+        for i, link in enumerate(links):
+            end, start = X[-1, states[i]], X[0, states[i + 1]]
+            found.extend([start == end] if link is None else list(link(end, start)))
+        return found
+
+    def joined(values: Sequence[Any]) -> np.ndarray:
+        return np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in values])
+
+    labels = _labels(phases)
+    x0 = [None if phase.free_start[j] else float(phase.x0[j]) for phase in phases for j in range(phase.n_x)]
+    n_p = int(sum(free))
+    stacked = Problem(
+        dynamics, x0, n_u=int(u_at[-1]), horizon=1.0, N=phases[0].N, objective=objective, constraints=constraints,
+        x_bounds=(joined([ph.x_bounds[0] for ph in phases]), joined([ph.x_bounds[1] for ph in phases])),
+        u_bounds=(joined([ph.u_bounds[0] for ph in phases]), joined([ph.u_bounds[1] for ph in phases])),
+        x_scale=joined([ph.x_scale for ph in phases]), u_scale=joined([ph.u_scale for ph in phases]),
+        substeps=max(phase.substeps for phase in phases),
+        path_constraints=path if with_paths else None,
+        path_names=[f"{labels[i]}.{n}" for i in with_paths for n in phases[i].path_names] if with_paths else None,
+        path_scale=joined([phases[i].path_scale for i in with_paths]) if with_paths else None,
+        between_nodes=any(phase.between_nodes for phase in phases), n_p=n_p,
+        p_bounds=(joined([ph.final_time_bounds[0] for ph, f in zip(phases, free, strict=True) if f]),
+                  joined([ph.final_time_bounds[1] for ph, f in zip(phases, free, strict=True) if f]))
+        if n_p else None,
+        p_scale=joined([ph.final_time_scale for ph, f in zip(phases, free, strict=True) if f]) if n_p else None,
+        state_names=[f"{labels[i]}.{n}" for i, ph in enumerate(phases) for n in ph.state_names],
+        control_names=[f"{labels[i]}.{n}" for i, ph in enumerate(phases) for n in ph.control_names],
+        parameter_names=[f"{labels[i]}.T" for i, f in enumerate(free) if f],
+        state_units=[u for ph in phases for u in ph.state_units],
+        control_units=[u for ph in phases for u in ph.control_units],
+        parameter_units=["s"] * n_p, name=name)
+    stacked.scales_given = tuple(any(phase.scales_given[k] for phase in phases) for k in range(3))
+    stacked.phase_names = tuple(labels)
+    stacked.phase_states = x_at
+    stacked.phase_controls = u_at
+    stacked.phase_durations = fixed
+    stacked.phase_duration_index = np.where(free, duration_index, -1)
+    return stacked

@@ -1,0 +1,126 @@
+"""Issue 20, item 3: several phases stacked into one problem (:class:`seqcvx.Phases`).
+
+References, independent of seqcvx: the KKT system of the discrete linear-quadratic problem (numpy), SciPy's Brent
+search over a free duration around it, and the analytic least time of a rest-to-rest transfer.
+"""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+import seqcvx
+
+N = 20
+
+
+def _cart(x, u):
+    """A cart pushed by u: position, speed and its mass (a state that only a link changes)."""
+    return np.stack([x[:, 1], u[:, 0] / x[:, 2], 0.0 * x[:, 2]], axis=1)
+
+
+def _drop(end, start):
+    """Position and speed continuous, one kilogram left behind."""
+    return [start[:2] == end[:2], start[2] == end[2] - 1.0]
+
+
+def _phases(second_horizon=1.0, second_objective=None) -> seqcvx.Phases:
+    heavy = seqcvx.Problem(_cart, [0.0, 0.0, 2.0], n_u=1, horizon=1.0, N=N, name="heavy",
+                           objective=lambda X, U: cp.sum_squares(U) / N)
+    light = seqcvx.Problem(_cart, [None, None, None], n_u=1, horizon=second_horizon, N=N, name="light",
+                           objective=second_objective or (lambda X, U: cp.sum_squares(U) / N),
+                           x_bounds=([-np.inf, -np.inf, 0.5], [np.inf, np.inf, 3.0]),
+                           constraints=(lambda X, U, *T: [X[-1, :2] == np.array([1.0, 0.0])]))
+    return seqcvx.Phases([heavy, light], [_drop], name="drop")
+
+
+def _least_effort(second_duration: float) -> float:
+    """Σ F² / N over both phases, the cart from rest at 0 to rest at 1, masses 2 then 1 (exact ZOH, KKT)."""
+    dt = np.r_[np.full(N, 1.0 / N), np.full(N, second_duration / N)]
+    mass = np.r_[np.full(N, 2.0), np.full(N, 1.0)]
+    remaining = np.cumsum(dt[::-1])[::-1] - dt  # time after each interval
+    gain_x = (dt * remaining + 0.5 * dt**2) / mass
+    gain_v = dt / mass
+    A = np.vstack([gain_x, gain_v])
+    H = 2.0 * np.eye(2 * N) / N
+    K = np.block([[H, A.T], [A, np.zeros((2, 2))]])
+    F = np.linalg.solve(K, np.r_[np.zeros(2 * N), 1.0, 0.0])[: 2 * N]
+    return float(np.sum(F**2) / N)
+
+
+def test_a_mass_dropped_between_two_phases_at_the_least_effort():
+    result = seqcvx.solve(_phases())
+    assert result.success, result.message
+    assert result.cost == pytest.approx(_least_effort(1.0), rel=1e-9)
+    heavy, light = result.phases
+    assert (heavy.start, heavy.duration, light.start, light.duration) == (0.0, 1.0, 1.0, 1.0)
+    np.testing.assert_allclose(light.x[0, :2], heavy.x[-1, :2], atol=1e-10)  # continuous position and speed
+    assert heavy.x[-1, 2] == pytest.approx(2.0) and light.x[0, 2] == pytest.approx(1.0)  # the jump
+    assert light.t[0] == heavy.t[-1] and light.t_fine[-1] == pytest.approx(2.0)
+    assert heavy.state_names == ("x[0]", "x[1]", "x[2]") and light.control_names == ("u[0]",)
+
+
+def test_a_free_phase_duration_is_chosen_with_the_controls():
+    # The second phase's duration free in [0.2, 3], its price 0.5 per second: effort against time.
+    phases = _phases((0.2, 3.0), lambda X, U, T: cp.sum_squares(U) / N + 0.5 * T)
+    result = seqcvx.solve(phases)
+    assert result.success, result.message
+    best = minimize_scalar(lambda T: _least_effort(T) + 0.5 * T, bounds=(0.2, 3.0), method="bounded",
+                           options=dict(xatol=1e-10))
+    assert result.cost == pytest.approx(best.fun, rel=1e-8)
+    assert result.phases[1].duration == pytest.approx(best.x, rel=1e-4)  # (the cost is flat to second order)
+
+
+def test_two_bang_bang_phases_in_the_least_time_with_the_first_order_iteration():
+    # Accelerate with u in [0, 1], then brake with u in [-1, 0], rest to rest over 1: 1 s each (2 sqrt(d / a)).
+    # With the second-order model (the default) the tail creeps at the trust weight's floor and stops 3.3e-4
+    # above the optimum (README, the phases): the first-order iteration reaches it.
+    def rates(x, u):
+        return np.stack([x[:, 1], u[:, 0]], axis=1)
+
+    accelerate = seqcvx.Problem(rates, [0.0, 0.0], n_u=1, horizon=(0.2, 3.0), N=N, objective=lambda X, U, T: T,
+                                u_bounds=([0.0], [1.0]), name="accelerate")
+    brake = seqcvx.Problem(rates, [None, None], n_u=1, horizon=(0.2, 3.0), N=N, objective=lambda X, U, T: T,
+                           u_bounds=([-1.0], [0.0]), constraints=lambda X, U, T: [X[-1] == np.array([1.0, 0.0])],
+                           name="brake")
+    result = seqcvx.solve(seqcvx.Phases([accelerate, brake]), second_order=False)
+    assert result.success, result.message
+    assert result.cost == pytest.approx(2.0, rel=1e-8)
+    assert [view.duration for view in result.phases] == pytest.approx([1.0, 1.0], rel=1e-7)
+
+
+def test_a_saved_multi_phase_result_keeps_its_phases(tmp_path):
+    result = seqcvx.solve(_phases())
+    loaded = seqcvx.load_result(result.save(tmp_path / "drop.npz"))
+    assert [view.name for view in loaded.phases] == ["heavy", "light"]
+    np.testing.assert_array_equal(loaded.phases[1].x, result.phases[1].x)
+    figure = result.plot()
+    assert len(figure.axes) == 4  # one panel per control and state name, the phases on one time axis
+    lines = figure.axes[1].get_lines()
+    assert min(np.min(line.get_xdata()) for line in lines) == 0.0
+    assert max(np.max(line.get_xdata()) for line in lines) == pytest.approx(2.0)
+
+
+def test_bad_phases_are_named():
+    def phase(**options):
+        settings = dict(n_u=1, horizon=1.0, N=N, objective=lambda X, U: cp.sum_squares(U))
+        settings.update(options)
+        x0 = settings.pop("x0", [0.0])
+        return seqcvx.Problem(lambda x, u: u.copy(), x0, **settings)
+
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"phase 1 \('problem'\) has N = 10, phase 0 N = 20"):
+        seqcvx.Phases([phase(), phase(N=10)])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'links' must give one link per junction, 1, got 2"):
+        seqcvx.Phases([phase(), phase()], [None, None])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"phase 0 has 1 states and phase 1 2"):
+        seqcvx.Phases([phase(), seqcvx.Problem(lambda x, u: np.concatenate([u, u], axis=1), [None, 0.0], n_u=1,
+                                               horizon=1.0, N=N, objective=lambda X, U: cp.sum_squares(U))])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"has design parameters \(n_p\): not supported"):
+        seqcvx.Phases([seqcvx.Problem(lambda x, u, p: u * p, [0.0], n_u=1, horizon=1.0, N=N, n_p=1,
+                                      p_bounds=([0.0], [1.0]), objective=lambda X, U, P: cp.sum_squares(U))])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'phases' must be a non-empty sequence"):
+        seqcvx.Phases([])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"link 0 must be None or callable"):
+        seqcvx.Phases([phase(), phase()], ["continuous"])
