@@ -153,8 +153,10 @@ class ShootingProblem:
             object.__setattr__(self, name, value)
 
         x0 = np.asarray(self.x0, dtype=float).reshape(-1)
-        if x0.size == 0 or not np.all(np.isfinite(x0)):
-            raise ValueError(f"'x0' must be a non-empty finite vector, got {self.x0!r}.")
+        if x0.size == 0 or np.any(np.isinf(x0)):
+            raise ValueError(f"'x0' must be a non-empty vector of finite numbers and NaN (free), got {self.x0!r}.")
+        if np.any(np.isnan(x0)) and self.x_guess is None:
+            raise ValueError("'x0' with free (NaN) components needs 'x_guess' (the rollout needs a start).")
         store("x0", x0)
         if not isinstance(self.N, (int, np.integer)) or self.N < 1:
             raise ValueError(f"'N' must be a positive integer, got {self.N!r}.")
@@ -180,7 +182,8 @@ class ShootingProblem:
         store("u_guess", u_guess)
         if self.x_guess is not None:
             x_guess = np.asarray(self.x_guess, dtype=float)
-            if x_guess.shape != (self.N + 1, x0.size) or not np.allclose(x_guess[0], x0):
+            fixed = ~np.isnan(x0)
+            if x_guess.shape != (self.N + 1, x0.size) or not np.allclose(x_guess[0][fixed], x0[fixed]):
                 raise ValueError(f"'x_guess' must have shape ({self.N + 1}, {x0.size}) and start at x0, "
                                  f"got shape {x_guess.shape}.")
             store("x_guess", x_guess)
@@ -357,7 +360,7 @@ def _constraints(spec: ShootingProblem, X: Any, U: Any, P: Any, T: Any,
         nodes, intervals = _path_points(N)
         if not on_x:  # the last point (x_N, u_{N-1}) repeats interval N - 1
             nodes, intervals = nodes[:-1], intervals[:-1]
-        if not on_u and not on_p:  # the first point is the constant g(x0)
+        if not on_u and not on_p and not np.any(np.isnan(spec.x0)):  # the first point is the constant g(x0)
             if np.any(np.asarray(G(spec.x0, spec.u_guess[0], spec.p_guess)) > 0):
                 raise ValueError(f"'path' is violated at the fixed initial state x0 = {spec.x0}.")
             nodes, intervals = nodes[1:], intervals[1:]
@@ -380,7 +383,8 @@ def _variable_bounds(spec: ShootingProblem) -> tuple[np.ndarray, np.ndarray]:
     N = spec.N
     lower_x = np.tile(spec.x_bounds[0], (N + 1, 1))
     upper_x = np.tile(spec.x_bounds[1], (N + 1, 1))
-    lower_x[0] = upper_x[0] = spec.x0
+    fixed = ~np.isnan(spec.x0)  # a free (NaN) start component keeps its bounds
+    lower_x[0, fixed] = upper_x[0, fixed] = spec.x0[fixed]
     for j, value in spec.terminal.items():
         lower_x[N, j] = upper_x[N, j] = value
     t_min, t_max = ([spec.horizon[0]], [spec.horizon[1]]) if spec.free_time else ([], [])
@@ -560,7 +564,8 @@ class DenseSimulation:
 
 
 def dense_resimulation(spec: ShootingProblem, u: np.ndarray, final_time: float, parameters: np.ndarray, *,
-                       points_per_interval: int = 64, rtol: float = 1e-10, atol: float = 1e-12) -> DenseSimulation:
+                       points_per_interval: int = 64, rtol: float = 1e-10, atol: float = 1e-12,
+                       start: np.ndarray | None = None) -> DenseSimulation:
     """Integrate ``dx/dt = f(x, u_k, p)`` from ``x0`` with DOP853 (``solve_ivp``), independent of the RK4 flow.
 
     Parameters
@@ -576,6 +581,8 @@ def dense_resimulation(spec: ShootingProblem, u: np.ndarray, final_time: float, 
         ``M``: the grid has ``M + 1`` points on every interval (dense output).
     rtol, atol : float
         ``solve_ivp`` tolerances.
+    start : ndarray, shape (n_x,), optional
+        The initial state where ``x0`` leaves components free (NaN): the solution's first node.
 
     Returns
     -------
@@ -588,7 +595,7 @@ def dense_resimulation(spec: ShootingProblem, u: np.ndarray, final_time: float, 
     dt = final_time / N
     t = np.empty((N, points_per_interval + 1))
     x = np.empty((N, points_per_interval + 1, spec.n_x))
-    state = spec.x0.copy()
+    state = spec.x0.copy() if start is None else np.where(np.isnan(spec.x0), start, spec.x0)
     for k in range(N):
         t[k] = np.linspace(k * dt, (k + 1) * dt, points_per_interval + 1)
         uk = u[k]
@@ -598,7 +605,7 @@ def dense_resimulation(spec: ShootingProblem, u: np.ndarray, final_time: float, 
             raise RuntimeError(f"DOP853 failed on interval {k}: {solution.message}")
         x[k] = solution.y.T
         state = x[k, -1]
-    x_nodes = np.vstack([spec.x0, x[:, -1]])
+    x_nodes = np.vstack([x[0, 0], x[:, -1]])
     flat = x.reshape(-1, spec.n_x)
     path = 0.0
     if spec.path is not None:

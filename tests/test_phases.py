@@ -1,10 +1,14 @@
 """Issue 20, item 3: several phases stacked into one problem (:class:`seqcvx.Phases`).
 
 References, independent of seqcvx: the KKT system of the discrete linear-quadratic problem (numpy), SciPy's Brent
-search over a free duration around it, and the analytic least time of a rest-to-rest transfer.
+search over a free duration around it, the analytic least time of a rest-to-rest transfer, and for Dymos's two-burn
+orbit raise IPOPT on the same stacked transcription and Dymos's published Δv.
 """
 
 from __future__ import annotations
+
+import sys
+from pathlib import Path
 
 import cvxpy as cp
 import numpy as np
@@ -12,6 +16,9 @@ import pytest
 from scipy.optimize import minimize_scalar
 
 import seqcvx
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+from published import two_burn_orbit_raise  # noqa: E402
 
 N = 20
 
@@ -89,6 +96,23 @@ def test_two_bang_bang_phases_in_the_least_time_with_the_first_order_iteration()
     assert result.success, result.message
     assert result.cost == pytest.approx(2.0, rel=1e-8)
     assert [view.duration for view in result.phases] == pytest.approx([1.0, 1.0], rel=1e-7)
+
+
+@pytest.mark.slow  # 22 iterations (4 s), IPOPT 10 (3 s)
+def test_dymos_two_burn_orbit_raise_at_ipopts_and_the_published_delta_v():
+    import shooting_nlp
+
+    result = seqcvx.solve(two_burn_orbit_raise.phases())
+    assert result.success, result.message
+    reference = shooting_nlp.solve_shooting(two_burn_orbit_raise.reference())
+    assert reference.success
+    assert result.cost == pytest.approx(reference.cost, rel=1e-6)
+    assert result.cost == pytest.approx(two_burn_orbit_raise.PUBLISHED, abs=2e-3)  # Dymos's own tolerance
+    burn1, coast, burn2 = result.phases
+    for before, after in ((burn1, coast), (coast, burn2)):
+        np.testing.assert_allclose(after.x[0], before.x[-1], atol=1e-9)
+        assert after.start == pytest.approx(before.start + before.duration)
+    assert burn2.x[-1, 0] == pytest.approx(3.0, abs=1e-9)
 
 
 def test_a_saved_multi_phase_result_keeps_its_phases(tmp_path):

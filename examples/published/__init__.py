@@ -4,8 +4,9 @@ One module per problem, each with its :class:`~published.common.Case` (``CASE``)
 :class:`~seqcvx.Problem`, CasADi + IPOPT's NLP on the same transcription, the source and, where one exists, the
 published value.  :data:`VALIDATION` is a random third of them, drawn once before anything was tuned
 (``sorted(random.Random(18).sample(sorted(NAMES), len(NAMES) // 3))``) and fixed: the held-out part, looked at
-only to accept or reject a change made on the development part (:data:`DEVELOPMENT`).  The last two problems
-of :data:`NAMES` came with issue 20 (nonlinear boundary conditions), after the draw, and are development.
+only to accept or reject a change made on the development part (:data:`DEVELOPMENT`).  The last three problems
+of :data:`NAMES` came with issue 20 (nonlinear boundary conditions, several phases), after the draw, and are
+development.
 
 Import with ``examples/`` on ``sys.path``: ``import published; published.cases("validation")``.
 """
@@ -23,7 +24,7 @@ NAMES = ("alp_rider", "beam", "bioreactor", "bryson_denham", "cart_pendulum", "c
          "dielectrophoretic_particle", "double_oscillator", "ducted_fan", "electrical_vehicle", "hang_glider",
          "hanging_chain", "hypersensitive", "insurance", "jackson", "moonlander", "orbit_raising",
          "planar_quadrotor", "quadrotor_ocp", "robbins", "space_shuttle", "ssto", "vanderpol_ocp", "zermelo",
-         "orbit_raising_circular", "attitude_slew")
+         "orbit_raising_circular", "attitude_slew", "two_burn_orbit_raise")
 #: The held-out third (seed 18) of the first 24, fixed before any tuning.
 VALIDATION = ("bryson_denham", "cart_pole", "dielectrophoretic_particle", "double_oscillator", "hang_glider",
               "jackson", "moonlander", "ssto")

@@ -136,7 +136,7 @@ def shooting_from(problem: seqcvx.Problem, objective: Callable[[Any, Any, Any, A
     arguments = (lambda f: (lambda x_, u_, p_: f(x_, u_, p_))) if problem.n_p else \
         (lambda f: (lambda x_, u_, p_: f(x_, u_)))
     return ShootingProblem(
-        name=problem.name, x0=problem.x0, n_u=problem.n_u, N=problem.N,
+        name=problem.name, x0=np.where(problem.free_start, np.nan, problem.x0), n_u=problem.n_u, N=problem.N,
         horizon=tuple(problem.final_time_bounds) if problem.free_final_time else float(problem.horizon),
         dynamics=arguments(dynamics), objective=objective, n_p=problem.n_p, substeps=problem.substeps,
         terminal=dict(terminal or {}), equalities=equalities, inequalities=inequalities,
