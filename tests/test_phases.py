@@ -148,3 +148,5 @@ def test_bad_phases_are_named():
         seqcvx.Phases([])
     with pytest.raises(seqcvx.ProblemDefinitionError, match=r"link 0 must be None or callable"):
         seqcvx.Phases([phase(), phase()], ["continuous"])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'horizon\[1\]' must be finite and positive, got inf"):
+        phase(horizon=(0.5, np.inf), objective=lambda X, U, T: T)  # a free duration needs its bounds
