@@ -60,12 +60,12 @@ def test_the_orbit_transfer_to_a_circular_orbit_reaches_ipopts_radius():
     assert result.iterations <= 40
 
 
-@pytest.mark.slow  # 38 iterations (2 s), IPOPT 63 (3 s)
+@pytest.mark.slow  # 22 iterations (2 s), IPOPT 63 (3 s)
 def test_the_attitude_slew_turns_the_short_way_when_the_quaternion_is_free_in_sign():
-    # The final attitude of a 270° rotation, either sign of its quaternion: the body turns 90° the other way.
-    # Clarabel: with PIQP, the default, the subproblems hit PIQP's iteration limit from iteration 13 and the solve
-    # ends MAX_ITERATIONS (README, the published set).
-    result = seqcvx.solve(attitude_slew.problem(), solver="clarabel")
+    # The final attitude of a 270° rotation, either sign of its quaternion: the body turns 90° the other way.  (Before
+    # "auto" fell back to Clarabel on the subproblems PIQP leaves at its iteration limit, from iteration 13 on here,
+    # the solve ended MAX_ITERATIONS.)
+    result = seqcvx.solve(attitude_slew.problem())
     assert result.success, result.message
     assert result.cost <= _ipopt(attitude_slew.reference()) * (1.0 + 1e-6)
     q = result.simulation.x[-1, :4]

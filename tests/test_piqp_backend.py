@@ -166,3 +166,16 @@ def test_the_time_limit_caps_the_iterations_at_the_speed_of_the_last_solve(recor
     assert capped.status == "time_limit" and capped.z is None and capped.iterations == 2
     # No time for one iteration: nothing is solved.
     assert backend.solve(program, accuracy=1e-8, time_limit=1e-9).status == "time_limit"
+
+
+def test_auto_falls_back_to_clarabel_on_a_subproblem_piqp_leaves_at_its_iteration_limit(monkeypatch):
+    # With PIQP allowed 2 iterations no subproblem is solved by it: "auto" then solves each with Clarabel, at the
+    # car's optimum; the solver the user names is used alone.
+    reference = seqcvx.solve(seqcvx.electric_car(50), solver="clarabel")
+    monkeypatch.setattr(PIQPBackend, "MAX_ITERATIONS", 2)
+    fallen_back = seqcvx.solve(seqcvx.electric_car(50))
+    assert fallen_back.success and fallen_back.solver == "piqp"
+    assert fallen_back.cost == pytest.approx(reference.cost, rel=1e-9)
+    alone = seqcvx.solve(seqcvx.electric_car(50), solver="piqp")
+    assert alone.status is seqcvx.Status.SUBPROBLEM_FAILED
+    assert "max_iterations" in alone.message

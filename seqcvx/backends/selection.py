@@ -109,10 +109,14 @@ class SolverChoice:
         The back-end's name, in lower case (never ``"auto"``).
     reason : str
         Why ``"auto"`` chose it (empty when the user named it).
+    fallback : str
+        The back-end that takes a subproblem this one returns unsolved at its iteration limit or with a numerical
+        error (``"auto"``'s PIQP: Clarabel); empty for none (a solver the user named is used alone).
     """
 
     name: str
     reason: str = ""
+    fallback: str = ""
 
     @property
     def label(self) -> str:
@@ -136,7 +140,8 @@ def choose_solver(name: str, cones: Iterable[str] = QP_CONES) -> SolverChoice:
     SolverChoice
         ``name`` itself in lower case; for ``"auto"``, PIQP when every cone is a zero or
         non-negative one (a QP: PIQP is the fastest native back-end that solves it to the
-        interior-point tolerances), else Clarabel (the one that handles every cone).
+        interior-point tolerances), Clarabel its fallback for a subproblem it does not solve, else
+        Clarabel (the one that handles every cone).
 
     Raises
     ------
@@ -167,7 +172,8 @@ def choose_solver(name: str, cones: Iterable[str] = QP_CONES) -> SolverChoice:
     if others:
         return SolverChoice("clarabel", f"auto: the constraints need {', '.join(others)} cones")
     if "piqp" in available:
-        return SolverChoice("piqp", "auto: the subproblems are QPs")
+        return SolverChoice("piqp", "auto: the subproblems are QPs", fallback="clarabel" if "clarabel" in available
+                            else "")
     return SolverChoice("clarabel", "auto: the subproblems are QPs, piqp is not installed")
 
 

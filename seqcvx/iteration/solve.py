@@ -244,7 +244,8 @@ def solve(
         their views.
     solver : str
         Convex solver for the subproblems: ``"auto"`` (default: PIQP when the subproblems are
-        QPs, Clarabel when the user's constraints need other cones; the choice is in the log's
+        QPs, Clarabel for a subproblem PIQP leaves at its iteration limit or with a numerical
+        error; Clarabel when the user's constraints need other cones; the choice is in the log's
         header and ``Result.solver``), ``"piqp"``, ``"clarabel"`` or ``"osqp"`` through their
         native interfaces, or any other installed cvxpy solver that handles the subproblem
         (see :func:`seqcvx.backends.available_solvers`).

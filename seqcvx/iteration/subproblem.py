@@ -33,7 +33,8 @@ quadratically (1.2–2.9 s at N = 1000 on the car).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -47,6 +48,10 @@ from .curvature import Curvature, block_steps
 from .curvature_terms import CurvatureTerms
 from .layout import Columns, Layout, assemble, q_bounds, user_cones
 from .user_program import UserProgram
+
+#: The statuses of a subproblem the solver choice's fallback back-end is asked to solve again (the first back-end's
+#: own iteration limit or numerical trouble, not an infeasible program: that one the restoration takes).
+FALLBACK_STATUSES = ("max_iterations", "numerical_error")
 
 __all__ = ["Subproblem", "SubproblemSolution"]
 
@@ -144,6 +149,7 @@ class Subproblem:
         self.choice = choose_solver(solver, [kind for kind, *_ in user_cones(self.user.form.dims)])
         self.backend = make_backend(self.choice.name)
         self._spare = self.backend  # the first program solved takes it; the others make their own
+        self._fallbacks: dict[tuple, Any] = {}  # the fallback back-end's, by program pattern
         self.virtual_weight = float(virtual_weight)
         self.columns = Columns.of(problem, self.user.form)
         self.curvature_terms = CurvatureTerms(problem, model)
@@ -348,6 +354,8 @@ class Subproblem:
         except Exception as exc:  # noqa: BLE001 - a solver fault is a failed subproblem, handled by the loop
             del self._backends[key]  # its state is unknown: start afresh next time
             outcome = BackendSolution(f"error: {type(exc).__name__}: {exc}", None, 0.0)
+        if outcome.status in FALLBACK_STATUSES and self.choice.fallback:
+            outcome = self._fallback(key, program, accuracy, time_limit, outcome)
         R = 0 if rows is None else rows.value.size
         if outcome.status not in SOLVED:
             nan = math.nan
@@ -383,6 +391,22 @@ class Subproblem:
                                   solver_time=outcome.solver_time, multiplier=multiplier, curvature=quadratic,
                                   dynamics_multipliers=dynamics, rows_multipliers=rows_multipliers,
                                   z=z.copy(), y=y, key=key, gradient=self._objective_gradient(layout, z, riccati))
+
+    def _fallback(self, key: tuple, program: ConicProgram, accuracy: float, time_limit: float,
+                  failed: BackendSolution) -> BackendSolution:
+        """The same program by the choice's fallback back-end (its own state per program pattern), its time added to
+        the failed solve's; the failed outcome where the fallback does not solve it either."""
+        if key not in self._fallbacks:
+            self._fallbacks[key] = make_backend(self.choice.fallback)
+        left = time_limit - failed.solver_time
+        try:
+            outcome = self._fallbacks[key].solve(program, accuracy=accuracy, time_limit=left)
+        except Exception:  # noqa: BLE001 - the fallback failing leaves the first failure standing
+            del self._fallbacks[key]
+            return failed
+        if outcome.status not in SOLVED:
+            return failed
+        return replace(outcome, solver_time=outcome.solver_time + failed.solver_time)
 
     @staticmethod
     def _objective_gradient(layout: Layout, z: np.ndarray, riccati: bool) -> np.ndarray:
