@@ -150,3 +150,52 @@ def test_bad_phases_are_named():
         seqcvx.Phases([phase(), phase()], ["continuous"])
     with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'horizon\[1\]' must be finite and positive, got inf"):
         phase(horizon=(0.5, np.inf), objective=lambda X, U, T: T)  # a free duration needs its bounds
+
+
+@pytest.mark.slow  # 41 iterations (2 s), IPOPT (2 s)
+def test_two_least_time_phases_around_a_disc_at_ipopts_optimum():
+    # A point mass, |a| <= 1: to x = 1 in a first phase, then around a disc (kept between the nodes too) to rest at
+    # (2, 0) in a second.  Before the free start's negative curvature was mirrored only as much as the stages' (adapted
+    # at the weight's floor), the second-order iteration crept at rho 0.2 and ended MAX_ITERATIONS at 3.21 (the
+    # optimum: 2.995).  IPOPT's reference keeps the disc at the nodes only: a bound from below, within 1e-6.
+    # (Without between_nodes the second-order iteration takes the far side and ends MAX_ITERATIONS at 5.2:
+    # README, the phases.)
+    import casadi as ca
+    import shooting_nlp
+    from published.common import shooting_from
+
+    from seqcvx.transcription.phase_guess import phase_guess
+
+    def rates(x, u):
+        return np.concatenate([x[:, 2:], u], axis=1)
+
+    def disc(x, u):
+        return (0.3**2 - (x[:, 0] - 1.5) ** 2 - (x[:, 1] - 0.05) ** 2)[:, None]
+
+    first = seqcvx.Problem(rates, [0.0] * 4, n_u=2, horizon=(0.5, 5.0), N=N, objective=lambda X, U, T: T,
+                           constraints=lambda X, U, T: [cp.norm(U, 2, axis=1) <= 1.0, X[-1, 0] == 1.0], name="first")
+    second = seqcvx.Problem(rates, [None] * 4, n_u=2, horizon=(0.5, 5.0), N=N, objective=lambda X, U, T: T,
+                            constraints=lambda X, U, T: [cp.norm(U, 2, axis=1) <= 1.0,
+                                                         X[-1] == np.array([2.0, 0.0, 0.0, 0.0])],
+                            path_constraints=disc, name="second", between_nodes=True)
+    phases = seqcvx.Phases([first, second])
+    result = seqcvx.solve(phases)
+    assert result.success, result.message
+    assert np.max(result.simulation.path_violation) <= 1e-6
+    at_nodes = seqcvx.Phases([first, seqcvx.Problem(rates, [None] * 4, n_u=2, horizon=(0.5, 5.0), N=N,
+                                                    objective=second.objective, constraints=second.constraints,
+                                                    path_constraints=disc, name="second")])
+    stacked = at_nodes.problem
+    stacked.initial_guess = phase_guess(at_nodes)
+
+    def equalities(X, U, T, P):
+        return [X[4:8, 0] - X[0:4, -1]]
+
+    def inequalities(X, U, T, P):
+        return [ca.sum1(U[0:2, :] ** 2) - 1.0, ca.sum1(U[2:4, :] ** 2) - 1.0]
+
+    spec = shooting_from(stacked, lambda X, U, T, P: P[0] + P[1], terminal={0: 1.0, 4: 2.0, 5: 0.0, 6: 0.0, 7: 0.0},
+                         equalities=equalities, inequalities=inequalities)
+    reference = shooting_nlp.solve_shooting(spec)
+    assert reference.success
+    assert reference.cost * (1.0 - 1e-9) <= result.cost <= reference.cost * (1.0 + 1e-6)

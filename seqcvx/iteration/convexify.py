@@ -8,14 +8,17 @@ final time) is rewritten, wherever the linearised dynamics
 ``δx_{k+1} = A_k δx_k + B_k δw_k + d_k`` hold, as an equal sum of positive semidefinite blocks: a
 backward Riccati recursion over the stages (the state augmented by ``q``, which stays constant)
 moves each stage's cost-to-go ``½ ξᵀ P_k ξ`` from one block to the one before.  Provided every
-stage's reduced Hessian ``M_uu`` (and finally ``P_0`` on ``q``) is positive definite, nothing else
+stage's reduced Hessian ``M_uu`` (and finally ``P_0`` on ``q`` and a free start's components) is positive
+definite, nothing else
 changes: the convex quadratic program has the solution of the nonconvex one — the Newton step of
 sequential quadratic programming, where clipping eigenvalues block by block would leave a
 first-order step.  A stage whose ``M_uu`` is not positive definite gets its negative curvature
 mirrored (its smallest eigenvalue raised to ``|λ|``, at least to a floor): the only change to the
 quadratic, reported as :attr:`Convexified.regularisation`.  ``mirror`` scales that lift: 1 mirrors,
 0 only lifts to the floor (the caller lowers it when the mirrored curvature, not the trust region, is
-what holds the steps back).
+what holds the steps back); the same for ``P_0``'s (a free start's components are tied to the last node by the
+links of :class:`~seqcvx.Phases`, which the recursion does not see: mirrored whole, their negative curvature held
+two least-time phases around a disc at ρ = 0.2 for 100 iterations).
 """
 
 from __future__ import annotations
@@ -146,8 +149,8 @@ def riccati_convexify(G: np.ndarray, A: np.ndarray, B: np.ndarray, n_u: int, flo
     floor : float
         Smallest eigenvalue kept in a reduced Hessian.
     mirror : float
-        A negative smallest eigenvalue ``λ`` of a reduced Hessian is raised to ``max(floor, mirror |λ|)``:
-        1 mirrors it, 0 lifts it to the floor only.
+        A negative smallest eigenvalue ``λ`` of a reduced Hessian (also of ``P_0`` on ``q`` and the free start) is
+        raised to ``max(floor, mirror |λ|)``: 1 mirrors it, 0 lifts it to the floor only.
     free_start : ndarray of bool, shape (n_x,), optional
         The components of ``δx_0`` that are free (a free initial state); the others are 0.
 
@@ -218,7 +221,7 @@ def riccati_convexify(G: np.ndarray, A: np.ndarray, B: np.ndarray, n_u: int, flo
     if start.size:  # what remains is ½ ξ_0ᵀ P_0 ξ_0, ξ_0 = (δx_0, δq), δx_0 zero but where free: their reduced Hessian
         values, vectors = np.linalg.eigh(cost_to_go[0][np.ix_(start, start)])
         least = max(floor, RELATIVE_FLOOR * float(np.abs(values).max(initial=0.0)))
-        kept = np.where(values < -least, -values, np.maximum(values, least))
+        kept = np.where(values < -least, np.maximum(least, -mirror * values), np.maximum(values, least))
         blocks[0][np.ix_(start, start)] += (vectors * kept) @ vectors.T
         regularisation[0][np.ix_(start, start)] = (vectors * (kept - values)) @ vectors.T
     return Convexified(blocks=blocks[:, back][:, :, back], regularisation=regularisation[:, back][:, :, back],
