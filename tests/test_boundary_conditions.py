@@ -134,7 +134,8 @@ def test_boundary_rows_their_names_and_their_curvature():
     xN, T = np.array([0.7, -0.4]), 3.0
     w = np.tile([0.2, T], (problem.N, 1))
     mu = np.array([2.0, 0.5, 1.5])  # h0 <= 0, h1 <= 0, -h1 <= 0
-    hessian = boundary_hessian(model, xN, w, mu)
+    hessian, start = boundary_hessian(model, problem.x0, xN, w, mu)
+    assert not np.any(start)  # a fixed start feels no curvature
     s0, s1 = problem.boundary.scale
     # Σ μ c = 2 h0 / s0 + (0.5 - 1.5) h1 / s1, h0 = x² T, h1 = v³: exact second derivatives
     expected = np.zeros((4, 4))

@@ -54,13 +54,9 @@ def test_state_bounds_hold_at_the_first_node_on_a_free_start():
     assert result.cost == pytest.approx(_discrete_optimum(0.95)[1], rel=1e-9)
 
 
-def test_a_nonlinear_free_start_at_slsqps_optimum():
-    T, n = 2.0, 10
-    problem = seqcvx.Problem(lambda x, u: (np.sin(x[:, 0]) + u[:, 0])[:, None], [None], n_u=1, horizon=T, N=n,
-                             objective=lambda X, U: cp.square(X[0, 0]) + cp.sum_squares(U) * T / n,
-                             constraints=lambda X, U: [X[-1, 0] == 1.0])
-    result = seqcvx.solve(problem)
-    assert result.success, result.message
+def _slsqp(problem: seqcvx.Problem, T: float, n: int, objective, end) -> object:
+    """SciPy's SLSQP on single shooting with the problem's own RK4 flow of ``x' = sin x + u`` from the free start
+    ``z[0]`` (controls ``z[1:]``), the equality ``end(z[0], x(T)) = 0``."""
     steps, h = problem.substeps, T / n / problem.substeps
 
     def final(z: np.ndarray) -> float:  # the same RK4 flow, single shooting from the free start z[0]
@@ -75,12 +71,44 @@ def test_a_nonlinear_free_start_at_slsqps_optimum():
                 x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + rate(x + h * k3))
         return x
 
-    reference = minimize(lambda z: z[0] ** 2 + T / n * np.sum(z[1:] ** 2), np.zeros(n + 1), method="SLSQP",
-                         constraints=[{"type": "eq", "fun": lambda z: final(z) - 1.0}],
+    reference = minimize(objective, np.r_[0.5, np.zeros(n)], method="SLSQP",
+                         constraints=[{"type": "eq", "fun": lambda z: end(z[0], final(z))}],
                          options=dict(ftol=1e-14, maxiter=500))
     assert reference.success
+    return reference
+
+
+def _drift(x, u):
+    return (np.sin(x[:, 0]) + u[:, 0])[:, None]
+
+
+def test_a_nonlinear_free_start_at_slsqps_optimum():
+    T, n = 2.0, 10
+    problem = seqcvx.Problem(_drift, [None], n_u=1, horizon=T, N=n,
+                             objective=lambda X, U: cp.square(X[0, 0]) + cp.sum_squares(U) * T / n,
+                             constraints=lambda X, U: [X[-1, 0] == 1.0])
+    result = seqcvx.solve(problem)
+    assert result.success, result.message
+    reference = _slsqp(problem, T, n, lambda z: z[0] ** 2 + T / n * np.sum(z[1:] ** 2), lambda x0, xT: xT - 1.0)
     assert result.cost == pytest.approx(reference.fun, rel=1e-7)
     assert result.x[0, 0] == pytest.approx(reference.x[0], rel=1e-5)
+
+
+def test_a_periodic_orbit_as_a_boundary_condition_on_a_free_start():
+    # x(T)³ = x(0)³ (nonlinear, its only real root x(T) = x(0)), the start pulled towards 1 against the effort.
+    T, n = 2.0, 10
+    problem = seqcvx.Problem(_drift, [None], n_u=1, horizon=T, N=n,
+                             objective=lambda X, U: cp.square(X[0, 0] - 1.0) + cp.sum_squares(U) * T / n,
+                             boundary_constraints=lambda x0, xN: np.array([xN[0] ** 3 - x0[0] ** 3]),
+                             boundary_names=("periodic",))
+    assert problem.boundary.scale[0] == 1.0  # stationary at the probe x = 0: no scale from its derivative
+    result = seqcvx.solve(problem)
+    assert result.success, result.message
+    reference = _slsqp(problem, T, n, lambda z: (z[0] - 1.0) ** 2 + T / n * np.sum(z[1:] ** 2),
+                       lambda x0, xT: xT**3 - x0**3)
+    assert result.cost == pytest.approx(reference.fun, rel=1e-9)
+    assert result.x[-1, 0] == pytest.approx(result.x[0, 0], abs=1e-9)
+    assert result.simulation.x[-1, 0] == pytest.approx(result.x[0, 0], abs=1e-8)  # the re-simulation closes it
 
 
 def test_a_free_start_with_dynamics_in_time():
@@ -95,8 +123,6 @@ def test_a_free_start_with_dynamics_in_time():
 
 
 def test_free_start_inputs_are_named():
-    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'boundary_constraints' with components of 'x0' left"):
-        _double_integrator(boundary_constraints=lambda x0, xN: np.array([xN[0] - 1.0]))
     with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'x0' must be finite \(None for a free component\)"):
         seqcvx.Problem(lambda x, u: u.copy(), [np.nan], n_u=1, horizon=1.0, N=5,
                        objective=lambda X, U: cp.sum_squares(U))

@@ -138,6 +138,8 @@ def block_gradients(model: FlowModel, linear: Discretization, rows: ElasticRows 
     gradient[:-1, model.n_x :] = np.einsum("ki,kij->kj", weighted, linear.B) * sw
     if rows is not None and rows_multipliers is not None:
         np.add.at(gradient, rows.node, rows_multipliers[:, None] * rows.coefficients)
+        if rows.start is not None:  # the boundary conditions' pull on a free start
+            gradient[0, : model.n_x] += rows_multipliers[rows_multipliers.size - rows.start.shape[0] :] @ rows.start
     return gradient
 
 
@@ -269,23 +271,28 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
             weights, path = _point_weights(model, mu[nodes + inside :], k.size, n_bounds)
             np.add.at(hessian, k, engine.point_hessians(x[k], w[k], points.extra_fraction * h, weights, path))
         if boundary:
-            hessian[N] += boundary_hessian(model, x[-1], w, mu[mu.size - boundary :])
+            last, first = boundary_hessian(model, x[0], x[-1], w, mu[mu.size - boundary :])
+            hessian[N] += last
+            hessian[0] += first
     if not np.all(np.isfinite(hessian)):
         return None
     scale = np.concatenate([model.x_scale, model.w_scale])
     return _fixed_start(hessian * scale[None, :, None] * scale[None, None, :], problem.free_start)
 
 
-def boundary_hessian(model: FlowModel, xN: np.ndarray, w: np.ndarray, multipliers: np.ndarray) -> np.ndarray:
-    """The Hessian of the boundary rows' ``Σ_r μ_r c_r`` over block ``N``'s physical variables ``(x_N, w_{N-1})``,
-    by central differences of their derivatives (``FD_STEP`` of each variable's scale; the rows are few).
+def boundary_hessian(model: FlowModel, x0: np.ndarray, xN: np.ndarray, w: np.ndarray,
+                     multipliers: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The Hessian of the boundary rows' ``Σ_r μ_r c_r`` over block ``N``'s physical variables ``(x_N, w_{N-1})``
+    and, with a free start, over block 0's ``x_0``, by central differences of their derivatives (``FD_STEP`` of each
+    variable's scale; the rows are few).  The terms coupling ``x_0`` and ``x_N`` lie outside the blocks and are left
+    out.
 
     Parameters
     ----------
     model : FlowModel
         The dynamics on extended controls (the problem's boundary conditions, sizes and scales).
-    xN : ndarray, shape (n_x,)
-        The final state.
+    x0, xN : ndarray, shape (n_x,)
+        The first and last node states.
     w : ndarray, shape (N, n_w)
         The extended controls (the final time and parameters).
     multipliers : ndarray, shape (R_h,)
@@ -293,8 +300,10 @@ def boundary_hessian(model: FlowModel, xN: np.ndarray, w: np.ndarray, multiplier
 
     Returns
     -------
-    ndarray, shape (n_x + n_w, n_x + n_w)
-        Zero along the controls.
+    last : ndarray, shape (n_x + n_w, n_x + n_w)
+        Over block N's variables, zero along the controls.
+    first : ndarray, shape (n_x + n_w, n_x + n_w)
+        Over block 0's, nonzero only between the free start's components.
     """
     problem, n, n_u, n_p = model.problem, model.n_x, model.problem.n_u, model.problem.n_p
     boundary = problem.boundary
@@ -302,27 +311,35 @@ def boundary_hessian(model: FlowModel, xN: np.ndarray, w: np.ndarray, multiplier
     omega = np.zeros(boundary.n_h)
     np.add.at(omega, component, multipliers * sign)
     omega /= boundary.scale
-    moving = list(range(n)) + list(range(n + n_u, n + model.n_w))  # x_N, then p and T
-    scale = np.concatenate([model.x_scale, model.w_scale])
+    size = n + model.n_w
+    scale = np.concatenate([model.x_scale, model.w_scale, model.x_scale])  # (x_N, w_{N-1}, x_0)
 
     def gradient(z: np.ndarray) -> np.ndarray:
-        xN_, p_, T_ = z[:n], z[n + n_u : n + n_u + n_p], (z[-1] if model.free_time else model.final_time(w))
-        H_N, H_T, H_p = boundary.derivatives(xN_, T_, p_, x0=problem.x0)
-        full = np.zeros(n + model.n_w)
+        xN_, p_, start = z[:n], z[n + n_u : n + n_u + n_p], z[size:]
+        T_ = z[size - 1] if model.free_time else model.final_time(w)
+        H_N, H_T, H_p = boundary.derivatives(xN_, T_, p_, x0=start)
+        full = np.zeros(size + n)
         full[:n], full[n + n_u : n + n_u + n_p] = omega @ H_N, omega @ H_p
         if model.free_time:
-            full[-1] = omega @ H_T
+            full[size - 1] = omega @ H_T
+        if problem.free_start.any():
+            full[size:] = omega @ boundary.start_derivative(start, xN_, T_, p_)
         return full
 
-    z = np.concatenate([xN, w[-1]])
-    hessian = np.zeros((n + model.n_w, n + model.n_w))
+    moving = list(range(n)) + list(range(n + n_u, size)) + [size + j for j in np.flatnonzero(problem.free_start)]
+    z = np.concatenate([xN, w[-1], x0])
+    hessian = np.zeros((size + n, size + n))
     for j in moving:
         step = FD_STEP * scale[j]
         up, down = z.copy(), z.copy()
         up[j] += step
         down[j] -= step
         hessian[:, j] = (gradient(up) - gradient(down)) / (2.0 * step)
-    return 0.5 * (hessian + hessian.T)
+    hessian = 0.5 * (hessian + hessian.T)
+    first = np.zeros((size, size))
+    free = np.flatnonzero(problem.free_start)
+    first[np.ix_(free, free)] = hessian[np.ix_(size + free, size + free)]
+    return hessian[:size, :size], first
 
 
 def _fixed_start(hessian: np.ndarray, free_start: np.ndarray) -> Curvature:

@@ -104,6 +104,10 @@ class Layout:
         Where ``-B̂_k`` sits in ``A.data``.
     E_pos : ndarray of int, shape (R, n_x + n_w)
         Where the elastic rows' coefficients (over ``x_k`` and ``w_k`` of each row's point) sit in ``A.data``.
+    start_pos : ndarray of int, shape (R_h, n_free), or None
+        Where the boundary conditions' coefficients on a free start's columns sit (None without both).
+    start_cols : ndarray of int, shape (n_free,)
+        The free start's components (``problem.free_start``).
     elastic_rows : slice
         The elastic rows among the rows.
     prox_cols : ndarray of int, shape (n_prox,)
@@ -150,6 +154,8 @@ class Layout:
     A_pos: np.ndarray
     B_pos: np.ndarray
     E_pos: np.ndarray
+    start_pos: np.ndarray | None
+    start_cols: np.ndarray
     elastic_rows: slice
     prox_cols: np.ndarray
     prox_diag: np.ndarray
@@ -246,6 +252,12 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
         state_cols = xcol[rows.node]  # (R, n)
         add(row + np.arange(R)[:, None], np.concatenate([state_cols, wcol[rows.interval]], axis=1), 1.0)
         add(row + np.arange(R), buffers, -1.0)
+    start_cols = np.flatnonzero(problem.free_start)
+    first_S, n_S = placed(), 0  # the boundary conditions' coefficients on a free start's columns
+    if R and rows.start is not None and start_cols.size:
+        R_h = rows.start.shape[0]
+        add(row + R - R_h + np.arange(R_h)[:, None], xcol[0][start_cols][None, :], 1.0)
+        n_S = R_h
     row += R
     b_parts = []
     start = xcol[0][None, :]  # the bounds hold at node 0 on the free components of x0
@@ -345,6 +357,8 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
         A_pos=position[first_A : first_A + N * n * n].reshape(N, n, n),
         B_pos=position[first_B : first_B + N * n * n_w].reshape(N, n, n_w),
         E_pos=position[first_E : first_E + R * (n + n_w)].reshape(R, n + n_w),
+        start_pos=position[first_S : first_S + n_S * start_cols.size].reshape(n_S, start_cols.size) if n_S else None,
+        start_cols=start_cols,
         elastic_rows=elastic, prox_cols=prox_cols, prox_diag=prox_diag, box_cols=box_cols, box_rows=box_rows,
         square_pos=square_pos, terminal_rows=terminal_rows,
         nu=(nu_plus, nu_minus) if virtual else None, buffers=buffers,

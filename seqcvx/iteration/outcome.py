@@ -166,7 +166,7 @@ def _boundary_excess(problem: Problem, simulation: Simulation, reference: Refere
     """The boundary conditions the re-simulated final state violates by more than ``tolerance`` (scaled), or ''."""
     _, p_rows, _ = model.split(reference.w[-1:])
     p = np.zeros(0) if p_rows is None else p_rows[0]
-    violation = problem.boundary.violation(problem.x0, simulation.x[-1], model.final_time(reference.w), p)
+    violation = problem.boundary.violation(simulation.x[0], simulation.x[-1], model.final_time(reference.w), p)
     worst = np.flatnonzero(violation > tolerance)
     return "; ".join(f"boundary condition {problem.boundary.names[j]} violated by {violation[j]:.3g} (scaled) at "
                      f"the re-simulated final state" for j in worst)

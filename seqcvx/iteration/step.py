@@ -238,5 +238,4 @@ def shortened(reference: Reference, candidate: SubproblemSolution, fraction: flo
 
 def _row_change(model: FlowModel, rows: ElasticRows, dx: np.ndarray, dw: np.ndarray) -> np.ndarray:
     """The elastic rows' linear change along the step ``(dx, dw)`` (physical units), shape (R,)."""
-    scaled = np.concatenate([(dx / model.x_scale)[rows.node], (dw / model.w_scale)[rows.interval]], axis=1)
-    return np.einsum("rj,rj->r", rows.coefficients, scaled)
+    return rows.change(dx / model.x_scale, dw / model.w_scale)

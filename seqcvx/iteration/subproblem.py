@@ -252,8 +252,7 @@ class Subproblem:
         _write_linear_rows(layout, layout.A.data, A_hat, B_hat, rows)
         layout.b[: N * n] = c_hat.ravel() if correction is None else (c_hat + correction[0]).ravel()
         if rows is not None:
-            reference = np.concatenate([xs[rows.node], ws[rows.interval]], axis=1)
-            layout.b[layout.elastic_rows] = np.einsum("rj,rj->r", rows.coefficients, reference) - rows.value
+            layout.b[layout.elastic_rows] = rows.change(xs, ws) - rows.value  # (the coefficients at the reference)
             if correction is not None:
                 layout.b[layout.elastic_rows] -= correction[1]
         if math.isfinite(radius):
@@ -490,3 +489,5 @@ def _write_linear_rows(layout: Layout, data: np.ndarray, A_hat: np.ndarray, B_ha
     data[layout.B_pos] = -B_hat
     if rows is not None:
         data[layout.E_pos] = rows.coefficients
+        if layout.start_pos is not None:
+            data[layout.start_pos] = rows.start[:, layout.start_cols]

@@ -19,12 +19,14 @@ import numpy as np
 
 from ..errors import ProblemDefinitionError
 
-__all__ = ["BoundaryConditions", "KINDS", "COMPLEX_STEP", "JACOBIAN_RTOL"]
+__all__ = ["BoundaryConditions", "KINDS", "COMPLEX_STEP", "JACOBIAN_RTOL", "SCALE_FLOOR"]
 
 #: The kinds of boundary components: ``"eq"`` (``h_j = 0``) and ``"le"`` (``h_j <= 0``).
 KINDS = ("eq", "le")
 #: Largest relative difference between given boundary Jacobians and complex step at the probe.
 JACOBIAN_RTOL = 1e-6
+#: A default scale's smallest change: one below it (a component stationary at the probe) gets scale 1.
+SCALE_FLOOR = 1e-12
 #: The complex step of the boundary function's derivatives, relative to each variable's scale.
 COMPLEX_STEP = 1e-30
 
@@ -128,7 +130,8 @@ class BoundaryConditions:
         x_scale, T_scale, p_scale = scales
         change = np.max(np.abs(np.concatenate([H_N * x_scale, H_T[:, None] * T_scale, H_p * p_scale], axis=1)),
                         axis=1, initial=0.0)
-        return np.where(change > 0.0, change, 1.0)
+        # (Below SCALE_FLOOR the change is complex step's rounding at a stationary point, x³ at 0 giving 1e-60.)
+        return np.where(change > SCALE_FLOOR, change, 1.0)
 
     def rescaled(self, scales: tuple[np.ndarray, float, np.ndarray]) -> BoundaryConditions:
         """A copy with its default scales derived anew for other variable scales (given scales kept).
@@ -231,6 +234,38 @@ class BoundaryConditions:
         for label, value in (("dh/dxN", H_N), ("dh/dT", H_T), ("dh/dp", H_p)):
             self._check_finite(value.ravel(), f"boundary_constraints' {label} (complex step)")
         return H_N, H_T, H_p
+
+    def start_derivative(self, x0: np.ndarray, xN: np.ndarray, T: float, p: np.ndarray) -> np.ndarray:
+        """The derivative of ``h`` with respect to the initial state (what a free start's components feel).
+
+        Parameters
+        ----------
+        x0, xN : ndarray, shape (n_x,)
+            The initial and final states.
+        T : float
+            The final time (ignored when it is fixed).
+        p : ndarray, shape (n_p,)
+            The parameters (ignored without them).
+
+        Returns
+        -------
+        ndarray, shape (n_h, n_x)
+        """
+        if self.jacobians is not None:
+            H_0 = np.asarray(self.jacobians(*self._arguments(x0, xN, T, p))[0], dtype=float)
+            if H_0.shape != (self.n_h, self.n_x):
+                raise ProblemDefinitionError(f"'boundary_jacobians' returned H_0 of shape {H_0.shape}, expected "
+                                             f"({self.n_h}, {self.n_x}).")
+            return H_0
+        columns = []
+        for j in range(self.n_x):
+            moved = np.asarray(x0, dtype=float).astype(complex)
+            moved[j] += 1j * COMPLEX_STEP
+            columns.append(np.imag(np.asarray(self.function(*self._arguments(moved, xN, T, p)))).ravel()
+                           / COMPLEX_STEP)
+        H_0 = np.stack(columns, axis=-1)
+        self._check_finite(H_0.ravel(), "boundary_constraints' dh/dx0 (complex step)")
+        return H_0
 
     def _compare_given(self, x0: np.ndarray, T: float, p: np.ndarray) -> None:
         """Raise if the given Jacobians disagree with complex step at the probe (skipped where ``h`` is not

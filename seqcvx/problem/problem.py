@@ -55,8 +55,8 @@ class Problem:
     x0 : array_like, shape (n_x,)
         Initial state, fixed; ``None`` for a component left free (a decision variable at the first
         node, within ``x_bounds``, which then hold at node 0 too; guessed at the middle of its
-        bounds, 0 where unbounded, or from ``initial_guess``'s states).  Not with
-        ``boundary_constraints`` yet.
+        bounds, 0 where unbounded, or from ``initial_guess``'s states; ``boundary_constraints``
+        may tie it to the final state, a periodic orbit say).
     n_u : int
         Number of controls.
     horizon : float or (float, float)
@@ -315,10 +315,6 @@ class Problem:
         self.name = str(name)
         self.path_constraints = path_constraints
         self.path_jacobians = path_jacobians
-        if boundary_constraints is not None and free_start.any():
-            raise ProblemDefinitionError("'boundary_constraints' with components of 'x0' left free (None) is not "
-                                         "supported yet: fix x0, or write conditions on the first node as convex "
-                                         "'constraints' on X[0].")
         if self.time_varying:  # solved and simulated as the same problem with a clock state, which checks them
             self.clocked: Problem | None = clocked(self, dict(
                 dynamics=dynamics, jacobians=jacobians, path_constraints=path_constraints,

@@ -96,6 +96,9 @@ class ElasticRows:
         Index into :func:`constraint_names` of the constraint each row imposes.
     position : ndarray, shape (R,)
         Where in time, in intervals: ``k + fraction`` (a node ``i`` is at ``i``).
+    start : ndarray, shape (R_h, n_x), or None
+        With a free start, the last ``R_h`` rows' (the boundary conditions') derivatives with respect to the scaled
+        first node (zero along its fixed components); None otherwise.
     """
 
     node: np.ndarray
@@ -104,6 +107,26 @@ class ElasticRows:
     value: np.ndarray
     name: np.ndarray
     position: np.ndarray
+    start: np.ndarray | None = None
+
+    def change(self, dx: np.ndarray, dw: np.ndarray) -> np.ndarray:
+        """The rows' linear change ``coefficients · (scaled step)`` (with the first node's where ``start`` is set).
+
+        Parameters
+        ----------
+        dx : ndarray, shape (N + 1, n_x)
+            A scaled step of the node states.
+        dw : ndarray, shape (N, n_w)
+            A scaled step of the extended controls.
+
+        Returns
+        -------
+        ndarray, shape (R,)
+        """
+        change = np.einsum("rj,rj->r", self.coefficients, np.concatenate([dx[self.node], dw[self.interval]], axis=1))
+        if self.start is not None:
+            change[change.size - self.start.shape[0] :] += self.start @ dx[0]
+        return change
 
     @property
     def violation(self) -> float:
@@ -168,13 +191,14 @@ def constraint_names(problem: Problem) -> list[str]:
 
 def _boundary_rows(problem: Problem, model: FlowModel, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, ...]:
     """The boundary conditions' rows at the last node: their scaled values (R_h,), coefficients (R_h, n_x + n_w)
-    with respect to the scaled final state and last extended control, and their names' indices (R_h,)."""
+    with respect to the scaled final state and last extended control, their names' indices (R_h,) and, with a free
+    start, their coefficients (R_h, n_x) with respect to the scaled first node (else None)."""
     boundary = problem.boundary
     _, p_rows, T_rows = model.split(w[-1:])
     p = np.zeros(0) if p_rows is None else p_rows[0]
     T = model.final_time(w)
-    h = boundary.value(problem.x0, x[-1], T, p) / boundary.scale
-    H_N, H_T, H_p = boundary.derivatives(x[-1], T, p, x0=problem.x0)
+    h = boundary.value(x[0], x[-1], T, p) / boundary.scale
+    H_N, H_T, H_p = boundary.derivatives(x[-1], T, p, x0=x[0])
     Hw = np.zeros((boundary.n_h, model.n_w))
     if problem.n_p:
         Hw[:, problem.n_u : problem.n_u + problem.n_p] = H_p
@@ -183,7 +207,11 @@ def _boundary_rows(problem: Problem, model: FlowModel, x: np.ndarray, w: np.ndar
     coefficients = np.concatenate([H_N * model.x_scale, Hw * model.w_scale], axis=1) / boundary.scale[:, None]
     component, sign = boundary.row_signs()
     first = len(constraint_names(problem)) - boundary.n_h
-    return sign * h[component], sign[:, None] * coefficients[component], first + component
+    start = None
+    if problem.free_start.any():
+        H_0 = boundary.start_derivative(x[0], x[-1], T, p) * np.where(problem.free_start, model.x_scale, 0.0)
+        start = sign[:, None] * (H_0 / boundary.scale[:, None])[component]
+    return sign * h[component], sign[:, None] * coefficients[component], first + component, start
 
 
 def _path_rows(problem: Problem, model: FlowModel, x: np.ndarray, u: np.ndarray, p: np.ndarray,
@@ -277,8 +305,9 @@ def linearise_constraints(problem: Problem, model: FlowModel, x: np.ndarray, w: 
         k = points.extra_interval
         s, Sx, Sw = partial_flow(model, x[k], w[k], points.extra_fraction)
         inside(k, k + points.extra_fraction, s, Sx, Sw)
+    start = None
     if problem.boundary is not None:  # last, so that the rows before keep their order
-        value, coefficients, names = _boundary_rows(problem, model, x, w)
+        value, coefficients, names, start = _boundary_rows(problem, model, x, w)
         R = value.size
         parts.append((np.full(R, N), np.full(R, N - 1), coefficients, value, names, np.full(R, float(N))))
     if not parts:
@@ -286,7 +315,7 @@ def linearise_constraints(problem: Problem, model: FlowModel, x: np.ndarray, w: 
     node, interval, coefficients, value, name, position = (np.concatenate(column) for column in zip(*parts,
                                                                                                    strict=True))
     return ElasticRows(node=node, interval=interval, coefficients=coefficients, value=value, name=name,
-                       position=position)
+                       position=position, start=start)
 
 
 def row_counts(model: FlowModel, points: ConstraintPoints) -> tuple[int, int, int, int]:
