@@ -148,6 +148,8 @@ def test_bad_phases_are_named():
         seqcvx.Phases([])
     with pytest.raises(seqcvx.ProblemDefinitionError, match=r"link 0 must be None or callable"):
         seqcvx.Phases([phase(), phase()], ["continuous"])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'nonlinear_links' must give None or a callable"):
+        seqcvx.Phases([phase(), phase()], nonlinear_links=[None, None])
     with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'horizon\[1\]' must be finite and positive, got inf"):
         phase(horizon=(0.5, np.inf), objective=lambda X, U, T: T)  # a free duration needs its bounds
 
@@ -199,3 +201,30 @@ def test_two_least_time_phases_around_a_disc_at_ipopts_optimum():
     reference = shooting_nlp.solve_shooting(spec)
     assert reference.success
     assert reference.cost * (1.0 - 1e-9) <= result.cost <= reference.cost * (1.0 + 1e-6)
+
+
+def test_a_nonlinear_link_keeps_the_momentum_through_the_drop():
+    # The dropped kilogram leaves the cart's momentum m v unchanged (2 v_end = 1 v_start): a nonlinear link on the
+    # masses and speeds, besides the linear one on positions and masses; the reference is the LQ problem with the
+    # known jump v_start = 2 v_end.
+    def momentum(end, start):
+        return np.array([start[1] * start[2] - end[1] * end[2]])
+
+    def positions_and_mass(end, start):
+        return [start[0] == end[0], start[2] == end[2] - 1.0]
+
+    heavy, light = _phases().phases
+    result = seqcvx.solve(seqcvx.Phases([heavy, light], [positions_and_mass], nonlinear_links=[momentum]))
+    assert result.success, result.message
+    first, second = result.phases
+    assert second.x[0, 1] == pytest.approx(2.0 * first.x[-1, 1], rel=1e-9)
+    dt = 1.0 / N
+    remaining = (N - np.arange(N) - 0.5) * dt * dt
+    # x_N = Σ_heavy F (dt² (N - k - 1/2) + 2 T2 dt) / 2 + Σ_light F dt² (N - k - 1/2) / 1 with the doubled speed kept
+    # over the second phase (T2 = 1), v_N = 2 Σ_heavy F dt / 2 + Σ_light F dt.
+    gain_x = np.r_[(remaining + 2.0 * dt) / 2.0, remaining]
+    gain_v = np.r_[np.full(N, dt), np.full(N, dt)]
+    A = np.vstack([gain_x, gain_v])
+    K = np.block([[2.0 * np.eye(2 * N) / N, A.T], [A, np.zeros((2, 2))]])
+    F = np.linalg.solve(K, np.r_[np.zeros(2 * N), 1.0, 0.0])[: 2 * N]
+    assert result.cost == pytest.approx(np.sum(F**2) / N, rel=1e-8)

@@ -43,6 +43,11 @@ class Phases:
         One per junction (``len(phases) - 1``): ``None`` for continuity of every state (the phases on both sides
         then have the same states), or ``link(x_end, x_start) -> list of cvxpy constraints``, linear, on the last
         node of the phase before (a cvxpy vector of its ``n_x``) and the first node of the next.
+    nonlinear_links : sequence of callable or None, optional
+        One per junction, ``None`` or ``h(x_end, x_start) -> ndarray`` of equalities ``h = 0`` (numpy, complex-safe,
+        not vectorised: ``x_end`` the last node of the phase before, ``x_start`` the first of the next), besides
+        ``links``: a momentum kept through a change of mass, a state continuous up to a nonlinear map.  They become
+        the stacked problem's boundary conditions (rows on its first and last nodes).
     name : str
         The name of the whole.
 
@@ -58,7 +63,7 @@ class Phases:
     """
 
     def __init__(self, phases: Sequence[Problem], links: Sequence[Link | None] | None = None, *,
-                 name: str = "phases") -> None:
+                 nonlinear_links: Sequence[Callable[..., Any] | None] | None = None, name: str = "phases") -> None:
         phases = tuple(phases)
         if not phases or not all(isinstance(phase, Problem) for phase in phases):
             raise ProblemDefinitionError(f"'phases' must be a non-empty sequence of seqcvx.Problem, got {phases!r}.")
@@ -85,8 +90,12 @@ class Phases:
             if link is not None and not callable(link):
                 raise ProblemDefinitionError(f"link {i} must be None or callable as link(x_end, x_start), got "
                                              f"{link!r}.")
-        self.phases, self.links, self.name = phases, links, str(name)
-        self.problem = _stacked(phases, links, self.name)
+        nonlinear = (None,) * (len(phases) - 1) if nonlinear_links is None else tuple(nonlinear_links)
+        if len(nonlinear) != len(phases) - 1 or not all(h is None or callable(h) for h in nonlinear):
+            raise ProblemDefinitionError(f"'nonlinear_links' must give None or a callable h(x_end, x_start) per "
+                                         f"junction, {len(phases) - 1}, got {nonlinear_links!r}.")
+        self.phases, self.links, self.nonlinear_links, self.name = phases, links, nonlinear, str(name)
+        self.problem = _stacked(phases, links, nonlinear, self.name)
 
 
 def _labels(phases: tuple[Problem, ...]) -> list[str]:
@@ -95,7 +104,8 @@ def _labels(phases: tuple[Problem, ...]) -> list[str]:
     return names if len(set(names)) == len(names) else [f"phase{i}" for i in range(len(phases))]
 
 
-def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...], name: str) -> Problem:
+def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
+             nonlinear: tuple[Callable[..., Any] | None, ...], name: str) -> Problem:
     """The phases side by side on ``τ ∈ [0, 1]``, free durations as parameters (see the module docstring)."""
     x_at = np.cumsum([0] + [phase.n_x for phase in phases])
     u_at = np.cumsum([0] + [phase.n_u for phase in phases])
@@ -141,6 +151,11 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...], name: 
     def joined(values: Sequence[Any]) -> np.ndarray:
         return np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in values])
 
+    junctions = [i for i, h in enumerate(nonlinear) if h is not None]
+
+    def boundary(x0: np.ndarray, xN: np.ndarray, *rest: Any) -> np.ndarray:
+        return np.concatenate([np.atleast_1d(nonlinear[i](xN[states[i]], x0[states[i + 1]])) for i in junctions])
+
     labels = _labels(phases)
     x0 = [None if phase.free_start[j] else float(phase.x0[j]) for phase in phases for j in range(phase.n_x)]
     n_p = int(sum(free))
@@ -163,7 +178,8 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...], name: 
         parameter_names=[f"{labels[i]}.T" for i, f in enumerate(free) if f],
         state_units=[u for ph in phases for u in ph.state_units],
         control_units=[u for ph in phases for u in ph.control_units],
-        parameter_units=["s"] * n_p, name=name)
+        parameter_units=["s"] * n_p, name=name,
+        boundary_constraints=boundary if junctions else None)
     stacked.scales_given = tuple(any(phase.scales_given[k] for phase in phases) for k in range(3))
     stacked.phase_names = tuple(labels)
     stacked.phase_states = x_at
