@@ -228,3 +228,23 @@ def test_a_nonlinear_link_keeps_the_momentum_through_the_drop():
     K = np.block([[2.0 * np.eye(2 * N) / N, A.T], [A, np.zeros((2, 2))]])
     F = np.linalg.solve(K, np.r_[np.zeros(2 * N), 1.0, 0.0])[: 2 * N]
     assert result.cost == pytest.approx(np.sum(F**2) / N, rel=1e-8)
+
+
+def test_phases_with_dynamics_in_time_see_their_physical_time():
+    # x' = u + sin t over [0, 1] then over [1, 2], min Σ u² to x(2) = 1: the single problem on [0, 2], whose optimum is
+    # the constant u = cos(2) / 2 (the drift brings 1 - cos 2), in both phases; the second phase's time starts at 1.
+    def drift(t, x, u):
+        return u + np.sin(t)[:, None]
+
+    first = seqcvx.Problem(drift, [0.0], n_u=1, horizon=1.0, N=N, objective=lambda X, U: cp.sum_squares(U) / N,
+                           time_varying=True, name="first")
+    second = seqcvx.Problem(drift, [None], n_u=1, horizon=1.0, N=N, objective=lambda X, U: cp.sum_squares(U) / N,
+                            constraints=lambda X, U: [X[-1, 0] == 1.0], time_varying=True, name="second")
+    result = seqcvx.solve(seqcvx.Phases([first, second]))
+    assert result.success, result.message
+    u = np.cos(2.0) / 2.0
+    assert result.cost == pytest.approx(2.0 * u**2, rel=1e-7)  # (RK4 on sin t: 1e-9 from the continuous value)
+    for view in result.phases:  # (the cost flat to second order in the controls)
+        np.testing.assert_allclose(view.u, u, rtol=1e-6)
+        np.testing.assert_allclose(view.x[:, 0], view.t * u + 1.0 - np.cos(view.t), atol=1e-6)
+    assert result.x.shape == (N + 1, 2)

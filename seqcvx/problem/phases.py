@@ -9,8 +9,8 @@ penalties and one trust region).  A later phase starts free (its ``x0`` given as
 is tied to the end of the one before by its link: all states continuous by default, or any linear relation
 ``link(x_end, x_start) -> list of cvxpy constraints`` (a jump, a mass dropped).  The re-simulation verifies every
 phase from its own start; :attr:`seqcvx.Result.phases` gives each phase's view in physical time, one after the
-other.  In this version the phases share N and take no design parameters, boundary conditions or time as an
-argument of their own.
+other.  A phase whose dynamics take the time (``time_varying``) sees its physical time, ``t = Σ_{j<i} T_j + τ T_i``.
+In this version the phases share N and take no design parameters or boundary conditions of their own.
 """
 
 from __future__ import annotations
@@ -77,7 +77,7 @@ class Phases:
             if phase.N != N:
                 raise ProblemDefinitionError(f"{label} has N = {phase.N}, phase 0 N = {N}: the phases share N.")
             for what, present in (("design parameters (n_p)", phase.n_p), ("boundary_constraints", phase.n_h),
-                                  ("time_varying dynamics", phase.time_varying), ("jacobians", phase.jacobians),
+                                  ("jacobians", phase.jacobians),
                                   ("path_jacobians", phase.path_jacobians)):
                 if present:
                     raise ProblemDefinitionError(f"{label} has {what}: not supported in a phase yet.")
@@ -118,19 +118,36 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
     def durations(p: Any, i: int) -> Any:
         return p[:, duration_index[i]] if free[i] else fixed[i]
 
-    def dynamics(x: np.ndarray, u: np.ndarray, *p: np.ndarray) -> np.ndarray:
+    timed = any(phase.time_varying for phase in phases)
+
+    def own(i: int, phase: Problem, function: Callable[..., Any], tau: Any, x: np.ndarray, u: np.ndarray,
+            p: tuple[np.ndarray, ...]) -> np.ndarray:
+        """A phase's function on its own states and controls, with its physical time ``start_i + τ T_i`` first
+        where it takes the time."""
+        arguments = (x[:, states[i]], u[:, controls[i]])
+        if not phase.time_varying:
+            return np.asarray(function(*arguments))
+        start = sum((durations(p[0], j) if p else fixed[j]) for j in range(i))
+        return np.asarray(function(start + tau * (durations(p[0], i) if p else fixed[i]), *arguments))
+
+    def split(arguments: tuple[Any, ...]) -> tuple[Any, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        return (arguments[0], *arguments[1:3], arguments[3:]) if timed else (None, *arguments[:2], arguments[2:])
+
+    def dynamics(*arguments: np.ndarray) -> np.ndarray:
+        tau, x, u, p = split(arguments)
         parts = []
         for i, phase in enumerate(phases):
             T = durations(p[0], i) if p else fixed[i]
-            rate = np.asarray(phase.dynamics(x[:, states[i]], u[:, controls[i]]))
+            rate = own(i, phase, phase.dynamics, tau, x, u, p)
             parts.append(rate * (T[:, None] if free[i] else T))
         return np.concatenate(parts, axis=1)
 
     with_paths = [i for i, phase in enumerate(phases) if phase.n_g]
 
-    def path(x: np.ndarray, u: np.ndarray, *p: np.ndarray) -> np.ndarray:
-        return np.concatenate([np.asarray(phases[i].path_constraints(x[:, states[i]], u[:, controls[i]]))
-                               for i in with_paths], axis=1)
+    def path(*arguments: np.ndarray) -> np.ndarray:
+        tau, x, u, p = split(arguments)
+        return np.concatenate([own(i, phases[i], phases[i].path_constraints, tau, x, u, p) for i in with_paths],
+                              axis=1)
 
     def arguments(i: int, X: Any, U: Any, P: Any) -> tuple[Any, ...]:
         return (X[:, states[i]], U[:, controls[i]]) + ((P[duration_index[i]],) if free[i] else ())
@@ -179,7 +196,7 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
         state_units=[u for ph in phases for u in ph.state_units],
         control_units=[u for ph in phases for u in ph.control_units],
         parameter_units=["s"] * n_p, name=name,
-        boundary_constraints=boundary if junctions else None)
+        boundary_constraints=boundary if junctions else None, time_varying=timed)
     stacked.scales_given = tuple(any(phase.scales_given[k] for phase in phases) for k in range(3))
     stacked.phase_names = tuple(labels)
     stacked.phase_states = x_at

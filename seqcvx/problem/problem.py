@@ -384,6 +384,8 @@ class Problem:
         """
         started = copy.copy(self)
         started.x0 = np.where(self.free_start, np.asarray(x0, dtype=float), self.x0)
+        if self.clocked is not None:  # (what is solved and simulated: the clock starts at 0 still)
+            started.clocked = self.clocked.with_initial_state(np.append(started.x0, 0.0))
         return started
 
     def with_substeps(self, substeps: int) -> Problem:
