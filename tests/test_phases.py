@@ -248,3 +248,11 @@ def test_phases_with_dynamics_in_time_see_their_physical_time():
         np.testing.assert_allclose(view.u, u, rtol=1e-6)
         np.testing.assert_allclose(view.x[:, 0], view.t * u + 1.0 - np.cos(view.t), atol=1e-6)
     assert result.x.shape == (N + 1, 2)
+
+
+def test_simulate_takes_the_phases_as_their_stacked_problem():
+    phases = _phases()
+    result = seqcvx.solve(phases)
+    again = seqcvx.simulate(phases, result.u, x_nodes=result.x)
+    assert again.max_node_error <= 1e-8
+    np.testing.assert_allclose(again.x, result.simulation.x, atol=1e-10)

@@ -11,6 +11,7 @@ from scipy.integrate import solve_ivp
 
 from ..errors import ProblemDefinitionError
 from ..problem.clock import with_clock
+from ..problem.phases import Phases
 from ..problem.problem import Problem
 from .discretize import interval_note
 from .flow_model import FlowModel
@@ -236,7 +237,7 @@ def check_final_time(problem: Problem, final_time: Any, name: str = "final_time"
 
 
 def simulate(
-    problem: Problem,
+    problem: Problem | Phases,
     u: Any,
     *,
     x_nodes: np.ndarray | None = None,
@@ -259,8 +260,9 @@ def simulate(
 
     Parameters
     ----------
-    problem : Problem
-        Supplies the dynamics, ``x0``, the grid, the scales and the state bounds.
+    problem : Problem or Phases
+        Supplies the dynamics, ``x0``, the grid, the scales and the state bounds (phases: their stacked problem,
+        ``u`` of shape (N, Σ n_u), the free durations its ``parameters``).
     u : array_like, shape (N, n_u)
         Controls, ``u[k]`` held on ``[t_k, t_{k+1})``.
     x_nodes : ndarray, shape (N + 1, n_x), optional
@@ -292,6 +294,8 @@ def simulate(
     ProblemDefinitionError
         For controls, parameters, a final time, node states or options that do not fit ``problem``.
     """
+    if isinstance(problem, Phases):  # the phases stacked: controls (N, Σ n_u), their free durations the parameters
+        problem = problem.problem
     check_problem(problem)
     if getattr(problem, "time_varying", False):  # the same problem with a clock state, seen without it
         T = check_final_time(problem, final_time)
