@@ -256,3 +256,17 @@ def test_simulate_takes_the_phases_as_their_stacked_problem():
     again = seqcvx.simulate(phases, result.u, x_nodes=result.x)
     assert again.max_node_error <= 1e-8
     np.testing.assert_allclose(again.x, result.simulation.x, atol=1e-10)
+
+
+def _dropping(dropped: float) -> seqcvx.Phases:
+    """The two cart phases, ``dropped`` kilograms left behind between them."""
+    heavy, light = _phases().phases
+    return seqcvx.Phases([heavy, light], [lambda end, start: [start[:2] == end[:2], start[2] == end[2] - dropped]])
+
+
+def test_a_sweep_over_phases_warm_starts_from_the_stacked_neighbour():
+    table = seqcvx.sweep(_dropping, {"dropped": [0.5, 1.0, 1.5]}, executor="serial", keep_results=True)
+    assert [row.status for row in table.rows] == ["CONVERGED"] * 3
+    assert table.rows[1].warm_start_from == 0 and table.rows[1].start == "warm"
+    assert table.rows[1].cost == pytest.approx(_least_effort(1.0), rel=1e-9)
+    assert [view.name for view in table.rows[2].result.phases] == ["heavy", "light"]

@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..iteration.solve import solve
+from ..problem.phases import Phases
 from ..problem.problem import Problem
 from ..results.result import Result
 from ..transcription.simulate import check_problem
@@ -237,7 +238,7 @@ def _result_row(point: _Point, result: Result, wall_time: float, seed: int | Non
                     message=message, start=start, result=result if keep else None)
 
 
-def _solve_point(problem: Problem, solve_options: dict[str, Any], guess: dict[str, Any] | None,
+def _solve_point(problem: Problem | Phases, solve_options: dict[str, Any], guess: dict[str, Any] | None,
                  seed: int | None) -> tuple[Result, str, Result | None, str]:
     """Solve one point: warm from ``guess`` if there is one, then cold if that did not succeed.
 
@@ -279,12 +280,13 @@ def _solve_run(build: Callable[..., Problem], run: list[_Point], solve_options: 
         neighbour = _nearest(solved, point) if warm_start else None
         seed, start = None, None
         try:
-            problem = check_problem(build(**point.values), "build", returned=True)
+            built = build(**point.values)
+            problem = check_problem(built.problem if isinstance(built, Phases) else built, "build", returned=True)
             guess = None if neighbour is None else warm_start_guess(neighbour[1], problem)
             if guess is not None:
                 seed = neighbour[0].index
             start = COLD if guess is None else COLD_AFTER_WARM  # the row's start if the (cold) solve raises
-            result, start, failed, failure = _solve_point(problem, solve_options, guess, seed)
+            result, start, failed, failure = _solve_point(built, solve_options, guess, seed)
         except Exception as exc:  # noqa: BLE001 - a raising point is a row, not the end of the sweep
             yield _failed_row(point, ERROR, _describe(exc), time.perf_counter() - begin, seed, start)
             continue
@@ -318,7 +320,7 @@ def _progress(progress: bool | Progress | None) -> Progress | None:
 
 
 def sweep(
-    build: Callable[..., Problem],
+    build: Callable[..., Problem | Phases],
     grid: Mapping[str, Sequence[Any]] | Sequence[Mapping[str, Any]],
     *,
     solve_options: Mapping[str, Any] | None = None,
@@ -333,7 +335,8 @@ def sweep(
     Parameters
     ----------
     build : callable
-        ``build(**point) -> Problem``.  For local processes it must pickle: a function
+        ``build(**point) -> Problem`` (or :class:`~seqcvx.Phases`: warm starts then pass their stacked
+        states, controls and durations).  For local processes it must pickle: a function
         defined at module level (or a ``functools.partial`` of one), not a lambda.
     grid : dict of str to sequence, or sequence of dict
         A dict of name to values sweeps their product (the last name varies fastest);
