@@ -317,13 +317,11 @@ def boundary_hessian(model: FlowModel, x0: np.ndarray, xN: np.ndarray, w: np.nda
     def gradient(z: np.ndarray) -> np.ndarray:
         xN_, p_, start = z[:n], z[n + n_u : n + n_u + n_p], z[size:]
         T_ = z[size - 1] if model.free_time else model.final_time(w)
-        H_N, H_T, H_p = boundary.derivatives(xN_, T_, p_, x0=start)
+        H_0, H_N, H_T, H_p = boundary.derivatives(start, xN_, T_, p_, start=bool(problem.free_start.any()))
         full = np.zeros(size + n)
-        full[:n], full[n + n_u : n + n_u + n_p] = omega @ H_N, omega @ H_p
+        full[:n], full[n + n_u : n + n_u + n_p], full[size:] = omega @ H_N, omega @ H_p, omega @ H_0
         if model.free_time:
             full[size - 1] = omega @ H_T
-        if problem.free_start.any():
-            full[size:] = omega @ boundary.start_derivative(start, xN_, T_, p_)
         return full
 
     moving = list(range(n)) + list(range(n + n_u, size)) + [size + j for j in np.flatnonzero(problem.free_start)]

@@ -260,21 +260,20 @@ def assemble(problem: Problem, model: FlowModel, form: ConicForm, columns: Colum
         n_S = R_h
     row += R
     b_parts = []
-    start = xcol[0][None, :]  # the bounds hold at node 0 on the free components of x0
+    # The state bounds hold at nodes 1..N and at node 0 on the free components of x0 (-1: no column bounded there).
     bounded_x = np.where(np.concatenate([problem.free_start[None, :], np.ones((N, n), dtype=bool)]), xcol, -1)
     for variables, (lower, upper), scale in (
-            (xcol[1:] if not problem.free_start.any() else bounded_x, problem.x_bounds, problem.x_scale),
-            (columns.u, problem.u_bounds, problem.u_scale),
+            (bounded_x, problem.x_bounds, problem.x_scale), (columns.u, problem.u_bounds, problem.u_scale),
             (columns.q[None, :], q_bounds(problem), model.w_scale[problem.n_u:])):
         for j in range(scale.size):
             for sign, bound in ((1.0, upper[j]), (-1.0, lower[j])):
                 if np.isfinite(bound):
-                    where = variables[:, j][variables[:, j] >= 0]  # (node 0's fixed states have no bound rows)
+                    where = variables[:, j][variables[:, j] >= 0]
                     add(row + np.arange(where.size), where, sign)
                     b_parts.append(np.full(where.size, sign * bound / scale[j]))
                     row += where.size
-    box_cols = np.concatenate([start[0][problem.free_start], xcol[1:].ravel(), columns.u.ravel(), columns.q]) \
-        if boxed else np.zeros(0, int)
+    box_cols = np.concatenate([xcol[0][start_cols], xcol[1:].ravel(), columns.u.ravel(), columns.q]) if boxed \
+        else np.zeros(0, int)
     box_rows = slice(row, row + 2 * box_cols.size)
     if boxed:  # z <= z̄ + Δ, then -z <= -(z̄ - Δ)
         add(row + np.arange(box_cols.size), box_cols, 1.0)

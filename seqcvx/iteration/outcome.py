@@ -86,14 +86,14 @@ def conclusion(status: Status, reference: Reference, simulation: Simulation, *, 
         status = Status.INFEASIBLE  # the solver failed because the problem is infeasible, not the reverse
     message = status.message
     between = _between_node_excess(problem, simulation, settings.verify_tol)
+    boundary = _boundary_excess(problem, simulation, reference, model, settings.verify_tol) \
+        if status is Status.CONVERGED else ""
     if status is Status.CONVERGED and simulation.max_node_error > settings.verify_tol:
         status = Status.SIMULATION_MISMATCH
         message = f"{status.message} (largest scaled node error {simulation.max_node_error:.3g})"
-    elif status is Status.CONVERGED and problem.boundary is not None and _boundary_excess(problem, simulation,
-                                                                                         reference, model,
-                                                                                         settings.verify_tol):
+    elif status is Status.CONVERGED and boundary:
         status = Status.SIMULATION_MISMATCH
-        message = f"{status.message}: " + _boundary_excess(problem, simulation, reference, model, settings.verify_tol)
+        message = f"{status.message}: {boundary}"
     elif status is Status.CONVERGED and problem.between_nodes and between:
         status = Status.VIOLATED_BETWEEN_NODES
         message = f"{status.message}: {between}"
@@ -163,7 +163,10 @@ def _violation_summary(problem: Problem, t: np.ndarray, rows: ElasticRows, toler
 
 def _boundary_excess(problem: Problem, simulation: Simulation, reference: Reference, model: FlowModel,
                      tolerance: float) -> str:
-    """The boundary conditions the re-simulated final state violates by more than ``tolerance`` (scaled), or ''."""
+    """The boundary conditions the re-simulated final state violates by more than ``tolerance`` (scaled), or ''
+    (also without boundary conditions)."""
+    if problem.boundary is None:
+        return ""
     _, p_rows, _ = model.split(reference.w[-1:])
     p = np.zeros(0) if p_rows is None else p_rows[0]
     violation = problem.boundary.violation(simulation.x[0], simulation.x[-1], model.final_time(reference.w), p)

@@ -2,8 +2,8 @@
 
 A problem's boundary function ``h(x0, xN)`` (``h(x0, xN, T)`` with a free final time, ``p`` last with
 parameters, as the objective takes them) returns a vector of ``n_h`` components, each an equality
-(``"eq"``, ``h_j = 0``) or an inequality (``"le"``, ``h_j <= 0``).  The initial state is fixed, so only the
-final state, the final time and the parameters move ``h``; each iteration linearises it about the reference
+(``"eq"``, ``h_j = 0``) or an inequality (``"le"``, ``h_j <= 0``).  The final state, the final time, the
+parameters and a free start's components move ``h``; each iteration linearises it about the reference
 into elastic rows under the exact L1 penalty, like the path constraints
 (:func:`seqcvx.transcription.path.linearise_constraints`): one row for an inequality, two (``h_j <= 0`` and
 ``-h_j <= 0``) for an equality.
@@ -126,7 +126,7 @@ class BoundaryConditions:
     def _default_scale(self, scales: tuple[np.ndarray, float, np.ndarray]) -> np.ndarray:
         """The largest change of each component per scaled unit of the final state, time and parameters."""
         x0, T, p = self._probe
-        H_N, H_T, H_p = self.derivatives(x0, T, p)
+        _, H_N, H_T, H_p = self.derivatives(x0, x0, T, p)
         x_scale, T_scale, p_scale = scales
         change = np.max(np.abs(np.concatenate([H_N * x_scale, H_T[:, None] * T_scale, H_p * p_scale], axis=1)),
                         axis=1, initial=0.0)
@@ -185,58 +185,10 @@ class BoundaryConditions:
                                          f"({self.n_h},).")
         return value
 
-    def derivatives(self, xN: np.ndarray, T: float, p: np.ndarray, x0: np.ndarray | None = None
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The derivatives of ``h`` with respect to the final state, the final time and the parameters.
-
-        Parameters
-        ----------
-        xN : ndarray, shape (n_x,)
-            The final state.
-        T : float
-            The final time.
-        p : ndarray, shape (n_p,)
-            The parameters.
-        x0 : ndarray, shape (n_x,), optional
-            The initial state (``xN`` itself when omitted, as at the first probe).
-
-        Returns
-        -------
-        H_N : ndarray, shape (n_h, n_x)
-        H_T : ndarray, shape (n_h,)
-            Zero for a fixed final time.
-        H_p : ndarray, shape (n_h, n_p)
-        """
-        x0 = xN if x0 is None else x0
-        if self.jacobians is not None:
-            return self._given(x0, xN, T, p)
-        xN, p = np.asarray(xN, dtype=float), np.asarray(p, dtype=float).reshape(self.n_p)
-        complex_results = []
-
-        def imaginary(xN_: Any, T_: Any, p_: Any) -> np.ndarray:
-            value = np.asarray(self.function(*self._arguments(x0, xN_, T_, p_)))
-            complex_results.append(np.iscomplexobj(value))
-            return np.imag(value).ravel() / COMPLEX_STEP
-
-        columns = []
-        for j in range(self.n_x):
-            moved = xN.astype(complex)
-            moved[j] += 1j * COMPLEX_STEP
-            columns.append(imaginary(moved, T, p))
-        H_N = np.stack(columns, axis=-1)
-        H_T = imaginary(xN, T + 1j * COMPLEX_STEP, p) if self.free_final_time else np.zeros(H_N.shape[0])
-        H_p = np.stack([imaginary(xN, T, p + 1j * COMPLEX_STEP * np.eye(self.n_p)[j]) for j in range(self.n_p)],
-                       axis=-1) if self.n_p else np.zeros((H_N.shape[0], 0))
-        if not any(complex_results):  # real whatever moved: the function turned its complex arguments into floats
-            raise ProblemDefinitionError("'boundary_constraints' dropped the imaginary part of its complex arguments "
-                                         "(complex-step derivatives): use numpy arithmetic, or give "
-                                         "'boundary_jacobians'.")
-        for label, value in (("dh/dxN", H_N), ("dh/dT", H_T), ("dh/dp", H_p)):
-            self._check_finite(value.ravel(), f"boundary_constraints' {label} (complex step)")
-        return H_N, H_T, H_p
-
-    def start_derivative(self, x0: np.ndarray, xN: np.ndarray, T: float, p: np.ndarray) -> np.ndarray:
-        """The derivative of ``h`` with respect to the initial state (what a free start's components feel).
+    def derivatives(self, x0: np.ndarray, xN: np.ndarray, T: float, p: np.ndarray, *, start: bool = False
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The derivatives of ``h`` with respect to the initial state, the final state, the final time and the
+        parameters: from ``jacobians`` (called once), else by complex step.
 
         Parameters
         ----------
@@ -246,34 +198,57 @@ class BoundaryConditions:
             The final time (ignored when it is fixed).
         p : ndarray, shape (n_p,)
             The parameters (ignored without them).
+        start : bool
+            Also the derivative with respect to ``x0`` (a free start's components move it); zero otherwise,
+            without the complex-step evaluations it would cost.
 
         Returns
         -------
-        ndarray, shape (n_h, n_x)
+        H_0 : ndarray, shape (n_h, n_x)
+        H_N : ndarray, shape (n_h, n_x)
+        H_T : ndarray, shape (n_h,)
+            Zero for a fixed final time.
+        H_p : ndarray, shape (n_h, n_p)
         """
         if self.jacobians is not None:
-            H_0 = np.asarray(self.jacobians(*self._arguments(x0, xN, T, p))[0], dtype=float)
-            if H_0.shape != (self.n_h, self.n_x):
-                raise ProblemDefinitionError(f"'boundary_jacobians' returned H_0 of shape {H_0.shape}, expected "
-                                             f"({self.n_h}, {self.n_x}).")
-            return H_0
-        columns = []
-        for j in range(self.n_x):
-            moved = np.asarray(x0, dtype=float).astype(complex)
-            moved[j] += 1j * COMPLEX_STEP
-            columns.append(np.imag(np.asarray(self.function(*self._arguments(moved, xN, T, p)))).ravel()
-                           / COMPLEX_STEP)
-        H_0 = np.stack(columns, axis=-1)
-        self._check_finite(H_0.ravel(), "boundary_constraints' dh/dx0 (complex step)")
-        return H_0
+            H_0, H_N, H_T, H_p = self._given(x0, xN, T, p)
+            return (H_0 if start else np.zeros_like(H_0)), H_N, H_T, H_p
+        x0, xN = np.asarray(x0, dtype=float), np.asarray(xN, dtype=float)
+        p = np.asarray(p, dtype=float).reshape(self.n_p)
+        complex_results = []
+
+        def imaginary(x0_: Any, xN_: Any, T_: Any, p_: Any) -> np.ndarray:
+            value = np.asarray(self.function(*self._arguments(x0_, xN_, T_, p_)))
+            complex_results.append(np.iscomplexobj(value))
+            return np.imag(value).ravel() / COMPLEX_STEP
+
+        def moved(vector: np.ndarray, j: int) -> np.ndarray:
+            stepped = vector.astype(complex)
+            stepped[j] += 1j * COMPLEX_STEP
+            return stepped
+
+        H_N = np.stack([imaginary(x0, moved(xN, j), T, p) for j in range(self.n_x)], axis=-1)
+        n_h = H_N.shape[0]
+        H_0 = np.stack([imaginary(moved(x0, j), xN, T, p) for j in range(self.n_x)], axis=-1) if start else \
+            np.zeros((n_h, self.n_x))
+        H_T = imaginary(x0, xN, T + 1j * COMPLEX_STEP, p) if self.free_final_time else np.zeros(n_h)
+        H_p = np.stack([imaginary(x0, xN, T, moved(p, j)) for j in range(self.n_p)], axis=-1) if self.n_p else \
+            np.zeros((n_h, 0))
+        if not any(complex_results):  # real whatever moved: the function turned its complex arguments into floats
+            raise ProblemDefinitionError("'boundary_constraints' dropped the imaginary part of its complex arguments "
+                                         "(complex-step derivatives): use numpy arithmetic, or give "
+                                         "'boundary_jacobians'.")
+        for label, value in (("dh/dx0", H_0), ("dh/dxN", H_N), ("dh/dT", H_T), ("dh/dp", H_p)):
+            self._check_finite(value.ravel(), f"boundary_constraints' {label} (complex step)")
+        return H_0, H_N, H_T, H_p
 
     def _compare_given(self, x0: np.ndarray, T: float, p: np.ndarray) -> None:
         """Raise if the given Jacobians disagree with complex step at the probe (skipped where ``h`` is not
         complex-safe)."""
-        given = self._given(x0, x0, T, p)
+        given = self._given(x0, x0, T, p)[1:]
         jacobians, self.jacobians = self.jacobians, None
         try:
-            exact = self.derivatives(x0, T, p)
+            exact = self.derivatives(x0, x0, T, p)[1:]
         except ProblemDefinitionError:  # not complex-safe: nothing to compare with
             return
         finally:
@@ -288,7 +263,7 @@ class BoundaryConditions:
                     f"{mine[at]:.6g}, complex step gives {theirs[at]:.6g}.")
 
     def _given(self, x0: np.ndarray, xN: np.ndarray, T: float, p: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         parts = tuple(np.asarray(a, dtype=float) for a in self.jacobians(*self._arguments(x0, xN, T, p)))
         n_h = self.n_h
         names = ["H_0", "H_N"] + (["H_T"] if self.free_final_time else []) + (["H_p"] if self.n_p else [])
@@ -298,10 +273,9 @@ class BoundaryConditions:
             raise ProblemDefinitionError(
                 f"'boundary_jacobians' must return ({', '.join(names)}) of shapes {shapes}, got "
                 f"{[a.shape for a in parts]}.")
-        H_N = parts[1]
         H_T = parts[2] if self.free_final_time else np.zeros(n_h)
         H_p = parts[-1] if self.n_p else np.zeros((n_h, 0))
-        return H_N, H_T, H_p
+        return parts[0], parts[1], H_T, H_p
 
     def row_signs(self) -> tuple[np.ndarray, np.ndarray]:
         """The elastic rows the components give: each row's component and sign (``sign h_j <= 0``).

@@ -198,7 +198,8 @@ def _boundary_rows(problem: Problem, model: FlowModel, x: np.ndarray, w: np.ndar
     p = np.zeros(0) if p_rows is None else p_rows[0]
     T = model.final_time(w)
     h = boundary.value(x[0], x[-1], T, p) / boundary.scale
-    H_N, H_T, H_p = boundary.derivatives(x[-1], T, p, x0=x[0])
+    free = problem.free_start
+    H_0, H_N, H_T, H_p = boundary.derivatives(x[0], x[-1], T, p, start=bool(free.any()))
     Hw = np.zeros((boundary.n_h, model.n_w))
     if problem.n_p:
         Hw[:, problem.n_u : problem.n_u + problem.n_p] = H_p
@@ -208,9 +209,9 @@ def _boundary_rows(problem: Problem, model: FlowModel, x: np.ndarray, w: np.ndar
     component, sign = boundary.row_signs()
     first = len(constraint_names(problem)) - boundary.n_h
     start = None
-    if problem.free_start.any():
-        H_0 = boundary.start_derivative(x[0], x[-1], T, p) * np.where(problem.free_start, model.x_scale, 0.0)
-        start = sign[:, None] * (H_0 / boundary.scale[:, None])[component]
+    if free.any():
+        H_0 = H_0 * np.where(free, model.x_scale, 0.0) / boundary.scale[:, None]
+        start = sign[:, None] * H_0[component]
     return sign * h[component], sign[:, None] * coefficients[component], first + component, start
 
 
