@@ -71,7 +71,8 @@ def test_json_holds_the_result_and_the_log_has_one_line_per_iteration(capsys, tm
     assert [h["iteration"] for h in data["history"]] == list(range(1, reference.iterations + 1))
     assert data["history"][0]["rho"] is None  # the first step's NaN, as strict JSON
     assert 0 < data["solver_time"] < data["solve_time"]
-    assert data["problem"] == {"name": "electric car", "N": N, "horizon": 10.0, "free_final_time": False,
+    assert data["problem"] == {"name": "electric car", "N": N, "grid": np.linspace(0.0, 1.0, N + 1).tolist(),
+                               "horizon": 10.0, "free_final_time": False,
                                "state_names": ["i", "omega", "x", "e"], "state_units": ["A", "rad/s", "m", "kJ"],
                                "control_names": ["p"], "control_units": ["-"], "parameter_names": [],
                                "parameter_units": [], "parameter_bounds": [[], []], "path_names": [],

@@ -249,7 +249,7 @@ class CasadiEngine:
             # chain's: 208 ms against 93 ms at N = 60); the Hessians stay CasADi's (0.59 s against 3.8 s).
             return self._numpy.variational_flow(model, x, w, h, steps, inner)
         K, n, n_b = x.shape[0], self.n_x, self._n_b
-        step = np.asarray(h, dtype=float).reshape(1, -1)
+        step = _row(h)
         outputs = self._map("flow_inner" if inner else "flow", K)(x.T, w.T, step)
         end = np.asarray(outputs[0]).T
         S = np.asarray(outputs[1]).reshape(n, K, n_b).transpose(1, 0, 2)
@@ -261,7 +261,8 @@ class CasadiEngine:
         S_inner = np.asarray(outputs[3]).reshape(s, n, K, n_b).transpose(0, 2, 1, 3)
         return (*result, (states, S_inner[..., :n], S_inner[..., n:]))
 
-    def dynamics_hessians(self, x: np.ndarray, w: np.ndarray, h: float, weights: np.ndarray) -> np.ndarray:
+    def dynamics_hessians(self, x: np.ndarray, w: np.ndarray, h: float | np.ndarray,
+                          weights: np.ndarray) -> np.ndarray:
         """The Hessians of ``weights_kᵀ Φ(x_k, w_k)`` with respect to ``(x_k, w_k)``, every interval at once.
 
         Parameters
@@ -270,8 +271,8 @@ class CasadiEngine:
             Start states.
         w : ndarray, shape (K, n_w)
             Extended controls.
-        h : float
-            The Runge-Kutta step length (the interval over the substeps).
+        h : float or ndarray, shape (K, 1)
+            The Runge-Kutta step length (the interval over the substeps), one for all rows or one per row.
         weights : ndarray, shape (K, n_x)
             The weights of the flow's components (the multipliers of the physical dynamics).
 
@@ -279,10 +280,10 @@ class CasadiEngine:
         -------
         ndarray, shape (K, n_x + n_w, n_x + n_w)
         """
-        return self._hessians("dynamics_hessian", x.shape[0], x.T, w.T, h, weights.T)
+        return self._hessians("dynamics_hessian", x.shape[0], x.T, w.T, _row(h), weights.T)
 
-    def interval_hessians(self, x: np.ndarray, w: np.ndarray, h: float, weights: np.ndarray, states: np.ndarray,
-                          constraints: np.ndarray) -> np.ndarray:
+    def interval_hessians(self, x: np.ndarray, w: np.ndarray, h: float | np.ndarray, weights: np.ndarray,
+                          states: np.ndarray, constraints: np.ndarray) -> np.ndarray:
         """The Hessians of ``weights_kᵀ Φ(x_k, w_k) + Σ_j (states_kjᵀ X_j + constraints_kjᵀ g(X_j, u_k, p))``, ``X_j``
         the state after Runge-Kutta step ``j`` (``1 .. substeps - 1``) inside interval ``k``.
 
@@ -292,8 +293,8 @@ class CasadiEngine:
             Start states.
         w : ndarray, shape (K, n_w)
             Extended controls.
-        h : float
-            The Runge-Kutta step length.
+        h : float or ndarray, shape (K, 1)
+            The Runge-Kutta step length, one for all rows or one per row.
         weights : ndarray, shape (K, n_x)
             The weights of the flow's components.
         states : ndarray, shape (K, substeps - 1, n_x)
@@ -308,7 +309,7 @@ class CasadiEngine:
         K, inside = x.shape[0], self.substeps - 1
         nu = states.transpose(2, 0, 1).reshape(self.n_x, K * inside)
         eta = constraints.transpose(2, 0, 1).reshape(self.n_g, K * inside)
-        return self._hessians("interval_hessian", K, x.T, w.T, h, weights.T, nu, eta)
+        return self._hessians("interval_hessian", K, x.T, w.T, _row(h), weights.T, nu, eta)
 
     def point_hessians(self, x: np.ndarray, w: np.ndarray, h: np.ndarray, states: np.ndarray,
                        constraints: np.ndarray) -> np.ndarray:
@@ -332,7 +333,7 @@ class CasadiEngine:
         -------
         ndarray, shape (E, n_x + n_w, n_x + n_w)
         """
-        return self._hessians("point_hessian", x.shape[0], x.T, w.T, np.asarray(h, float).reshape(1, -1), states.T,
+        return self._hessians("point_hessian", x.shape[0], x.T, w.T, _row(h), states.T,
                               constraints.T)
 
     def path_hessians(self, x: np.ndarray, w: np.ndarray, weights: np.ndarray) -> np.ndarray:
@@ -358,3 +359,8 @@ class CasadiEngine:
         (count, n_b, n_b)."""
         H = self._map(name, count)(*columns)
         return np.asarray(H).reshape(self._n_b, count, self._n_b).transpose(1, 0, 2)
+
+
+def _row(h: float | np.ndarray) -> np.ndarray:
+    """Step lengths as the mapped functions take them: one row, one column per interval (or one for all)."""
+    return np.asarray(h, dtype=float).reshape(1, -1)

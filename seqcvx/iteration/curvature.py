@@ -249,7 +249,7 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
     """
     points = ConstraintPoints() if points is None else points
     N, n, problem, engine = model.N, model.n_x, model.problem, model.engine
-    h = model.dt / model.substeps
+    h = model.step_lengths(None, model.substeps)
     hessian = np.zeros((N + 1, n + model.n_w, n + model.n_w))
     nodes, inside, extra, n_bounds = row_counts(model, points)
     boundary = boundary_row_count(problem)
@@ -269,7 +269,8 @@ def exact_lagrangian_curvature(model: FlowModel, x: np.ndarray, w: np.ndarray, d
         if extra:
             k = points.extra_interval
             weights, path = _point_weights(model, mu[nodes + inside :], k.size, n_bounds)
-            np.add.at(hessian, k, engine.point_hessians(x[k], w[k], points.extra_fraction * h, weights, path))
+            steps = points.extra_fraction[:, None] * model.step_lengths(k, model.substeps)
+            np.add.at(hessian, k, engine.point_hessians(x[k], w[k], steps, weights, path))
         if boundary:
             last, first = boundary_hessian(model, x[0], x[-1], w, mu[mu.size - boundary :])
             hessian[N] += last

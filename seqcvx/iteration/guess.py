@@ -57,7 +57,7 @@ def _as_dict(guess: Any) -> dict[str, Any]:
 
 def clocked_guess(problem: Problem, guess: Any) -> Any:
     """A guess for a time-varying ``problem`` (any accepted form, its states the user's ``n_x``) as one for its
-    clocked problem (:mod:`seqcvx.problem.clock`): states given get the clock ``t_k = k T / N`` as a last column.
+    clocked problem (:mod:`seqcvx.problem.clock`): states given get the clock (the node times) as a last column.
 
     Parameters
     ----------
@@ -77,8 +77,8 @@ def clocked_guess(problem: Problem, guess: Any) -> Any:
     final_time = values.get("final_time")
     T = problem.default_final_time() if final_time is None else float(final_time)
     x = np.asarray(values["x"], dtype=float)
-    if x.ndim == 2 and x.shape[1] == problem.n_x:
-        values["x"] = with_clock(x, T)
+    if x.shape == (problem.N + 1, problem.n_x):
+        values["x"] = with_clock(x, problem.node_times(T))
     return values
 
 

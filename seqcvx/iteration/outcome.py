@@ -153,12 +153,12 @@ def _violation_summary(problem: Problem, t: np.ndarray, rows: ElasticRows, toler
         return f"the nonconvex constraints hold (scaled violations <= {tolerance:.3g})"
     r = int(np.argmax(rows.value))
     names = constraint_names(problem)
-    dt = t[1] - t[0]
     where = "at node" if float(rows.position[r]).is_integer() else "between nodes, in interval"
     place = int(rows.position[r]) if where == "at node" else int(rows.interval[r])
     count = int(np.sum(rows.value > tolerance))
+    time = np.interp(rows.position[r], np.arange(t.size), t)
     return (f"violated constraint: largest {rows.value[r]:.3g} (scaled) of '{names[rows.name[r]]}' {where} {place} "
-            f"(t = {rows.position[r] * dt:.4g} s), above {tolerance:.3g} at {count} of {rows.value.size} points")
+            f"(t = {time:.4g} s), above {tolerance:.3g} at {count} of {rows.value.size} points")
 
 
 def _boundary_excess(problem: Problem, simulation: Simulation, reference: Reference, model: FlowModel,

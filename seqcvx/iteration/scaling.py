@@ -57,8 +57,8 @@ def guess_scales(problem: Problem, model: FlowModel, x: np.ndarray, w: np.ndarra
     x_scale, u_scale = problem.x_scale, problem.u_scale
     if not x_given:
         magnitude = np.max(np.abs(x), axis=0)
-        # (in the model's time, whose horizon is N dt: 1 with a free final time, whose f carries the factor T)
-        rates = np.max(np.abs(model.f(x[:-1], w, checked=False)), axis=0) * model.N * model.dt
+        # (in the model's time, whose horizon is its span: 1 with a free final time, whose f carries the factor T)
+        rates = np.max(np.abs(model.f(x[:-1], w, checked=False)), axis=0) * model.span
         x_scale = np.fmax(x_scale, np.where(magnitude > NEGLIGIBLE, magnitude, rates))
     if not u_given:
         u_scale = np.fmax(u_scale, np.max(np.abs(w[:, : problem.n_u]), axis=0))

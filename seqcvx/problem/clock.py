@@ -22,22 +22,22 @@ __all__ = ["clocked", "with_clock", "CLOCK_NAME"]
 CLOCK_NAME = "t"
 
 
-def with_clock(x: np.ndarray, final_time: float) -> np.ndarray:
-    """Node states with the clock as a last column, ``t_k = k T / N``.
+def with_clock(x: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Node states with the clock as a last column, the node times ``t_k``.
 
     Parameters
     ----------
     x : ndarray, shape (N + 1, n_x)
         The user's states at the nodes.
-    final_time : float
-        T [s].
+    times : ndarray, shape (N + 1,)
+        The node times [s] (``Problem.node_times(T)``).
 
     Returns
     -------
     ndarray, shape (N + 1, n_x + 1)
     """
     x = np.asarray(x, dtype=float)
-    return np.concatenate([x, np.linspace(0.0, final_time, x.shape[0])[:, None]], axis=1)
+    return np.concatenate([x, np.asarray(times, dtype=float)[:, None]], axis=1)
 
 
 def _timed(function: Any, label: str, symbol: str, *arguments: Any) -> Any:
@@ -115,7 +115,7 @@ def clocked(problem: Any, given: dict[str, Any]) -> Any:
     result = Problem(
         clocked_dynamics, [*(None if free else value for value, free in zip(problem.x0, problem.free_start,
                                                                           strict=True)), 0.0],
-        n_u=problem.n_u, horizon=problem.horizon, N=problem.N,
+        n_u=problem.n_u, horizon=problem.horizon, N=problem.N, grid=problem.grid,
         objective=lambda X, U, *rest: objective(X[:, :n], U, *rest),
         constraints=None if constraints is None else (lambda X, U, *rest: constraints(X[:, :n], U, *rest)),
         jacobians=None if jacobians is None else clocked_jacobians,

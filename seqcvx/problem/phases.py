@@ -76,6 +76,9 @@ class Phases:
             label = f"phase {i} ({phase.name!r})"
             if phase.N != N:
                 raise ProblemDefinitionError(f"{label} has N = {phase.N}, phase 0 N = {N}: the phases share N.")
+            if not np.array_equal(phase.grid, phases[0].grid):
+                raise ProblemDefinitionError(f"{label} has another grid than phase 0: the phases share their node "
+                                             "fractions ('grid').")
             for what, present in (("design parameters (n_p)", phase.n_p), ("boundary_constraints", phase.n_h),
                                   ("jacobians", phase.jacobians),
                                   ("path_jacobians", phase.path_jacobians)):
@@ -177,7 +180,8 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
     x0 = [None if phase.free_start[j] else float(phase.x0[j]) for phase in phases for j in range(phase.n_x)]
     n_p = int(sum(free))
     stacked = Problem(
-        dynamics, x0, n_u=int(u_at[-1]), horizon=1.0, N=phases[0].N, objective=objective, constraints=constraints,
+        dynamics, x0, n_u=int(u_at[-1]), horizon=1.0, N=phases[0].N, grid=phases[0].grid,
+        objective=objective, constraints=constraints,
         x_bounds=(joined([ph.x_bounds[0] for ph in phases]), joined([ph.x_bounds[1] for ph in phases])),
         u_bounds=(joined([ph.u_bounds[0] for ph in phases]), joined([ph.u_bounds[1] for ph in phases])),
         x_scale=joined([ph.x_scale for ph in phases]), u_scale=joined([ph.u_scale for ph in phases]),

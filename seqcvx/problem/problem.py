@@ -1,4 +1,4 @@
-"""The :class:`Problem`: an optimal-control problem on a uniform zero-order-hold grid.
+"""The :class:`Problem`: an optimal-control problem on a zero-order-hold grid (uniform, or the node fractions given).
 
 The horizon is fixed or free (a pair ``(T_min, T_max)``); static design parameters, constant
 over the horizon, may enter the dynamics; nonconvex path constraints ``g(x, u) <= 0`` are
@@ -22,6 +22,7 @@ from .complex_step import complex_step_jacobians, complex_step_value_and_jacobia
 from .probe import check_dynamics, path_constraint_count, path_scale_in_use
 from .return_checks import check_path_values, checked_dynamics, checked_jacobians
 from .validation import bounds, count, labels, scale, substep_count
+from .validation import grid as parse_grid
 from .validation import horizon as parse_horizon
 
 __all__ = ["Problem"]
@@ -36,7 +37,7 @@ _RK_STEPS_PER_HORIZON = 800
 
 
 class Problem:
-    """A continuous-time optimal-control problem, discretised on N uniform ZOH intervals.
+    """A continuous-time optimal-control problem, discretised on N ZOH intervals (uniform, or on ``grid``).
 
     The dynamics and the path constraints are nonlinear and linearised by
     :func:`~seqcvx.solve`; the objective and the other constraints must be convex in
@@ -60,11 +61,16 @@ class Problem:
     n_u : int
         Number of controls.
     horizon : float or (float, float)
-        Duration T of the problem [s], the grid being ``t_k = k T / N``; or a pair
+        Duration T of the problem [s], the grid being ``t_k = k T / N`` (``s_k T`` on ``grid``); or a pair
         ``(T_min, T_max)``, ``0 < T_min <= T_max``, that makes the final time a decision
         variable within those bounds (time dilation on the fixed normalised grid).
     N : int
-        Number of zero-order-hold intervals (N + 1 nodes).
+        Number of zero-order-hold intervals (N + 1 nodes); may be left out when ``grid`` is given.
+    grid : array_like, shape (N + 1,), optional
+        Node fractions of the horizon, ``0 = s_0 < s_1 < ... < s_N = 1``: the nodes are at ``t_k = s_k T``
+        (also with a free final time); uniform (``s_k = k / N``) by default.  An objective that integrates
+        over the grid takes the interval lengths from :meth:`interval_lengths` (or, with a free final
+        time, ``T * numpy.diff(grid)``).
     objective : callable
         ``objective(X, U) -> cvxpy scalar expression`` to minimise, convex, where
         ``X`` is a cvxpy expression of shape ``(N + 1, n_x)`` (states at the
@@ -171,6 +177,10 @@ class Problem:
     ----------
     n_x : int
         Number of states, the length of ``x0``.
+    grid : ndarray, shape (N + 1,)
+        The node fractions of the horizon in use (``k / N`` on the uniform grid).
+    uniform_grid : bool
+        Whether the grid is uniform (no ``grid`` given, or one uniform to 1e-15).
     n_g : int
         Number of path constraints (0 without them).
     free_start : ndarray of bool, shape (n_x,)
@@ -216,7 +226,7 @@ class Problem:
         *,
         n_u: int,
         horizon: float | tuple[float, float],
-        N: int,
+        N: int | None = None,
         objective: Objective,
         constraints: Constraints | None = None,
         jacobians: Jacobians | None = None,
@@ -231,6 +241,7 @@ class Problem:
         path_names: Sequence[str] | None = None,
         path_scale: Any = None,
         between_nodes: bool = False,
+        grid: Any = None,
         boundary_constraints: Callable[..., Any] | None = None,
         boundary_kinds: str | Sequence[str] | None = None,
         boundary_jacobians: Callable[..., Any] | None = None,
@@ -275,7 +286,9 @@ class Problem:
         if not np.all(np.isfinite(x0)):
             raise ProblemDefinitionError(f"'x0' must be finite (None for a free component), got {given_x0!r}.")
         self.n_u = count(n_u, "n_u", 1)
-        self.N = count(N, "N", 1)
+        fractions, self.N = parse_grid(grid, N)
+        self.uniform_grid = fractions is None
+        self.grid = np.linspace(0.0, 1.0, self.N + 1) if fractions is None else fractions
         self.n_p = count(n_p, "n_p", 0)
         low, high, self.free_final_time = parse_horizon(horizon)
         self.final_time_bounds = (low, high)
@@ -409,8 +422,25 @@ class Problem:
 
     @property
     def dt(self) -> float:
-        """Interval length T / N [s] of a fixed horizon (see :meth:`node_times` for a free one)."""
+        """Interval length T / N [s] of a fixed horizon on the uniform grid (see :meth:`interval_lengths`)."""
+        if not getattr(self, "uniform_grid", True):  # (a result saved before grids were kept: uniform)
+            raise ProblemDefinitionError(
+                f"the grid of {self.name!r} is not uniform: its intervals differ in length (use interval_lengths()).")
         return self._fixed_horizon("dt") / self.N
+
+    def interval_lengths(self, final_time: float | None = None) -> np.ndarray:
+        """The intervals' lengths ``t_{k+1} - t_k`` [s].
+
+        Parameters
+        ----------
+        final_time : float, optional
+            T; needed when the final time is free, else the fixed horizon.
+
+        Returns
+        -------
+        ndarray, shape (N,)
+        """
+        return np.diff(self.node_times(final_time))
 
     @property
     def t(self) -> np.ndarray:
@@ -418,7 +448,7 @@ class Problem:
         return self.node_times()
 
     def node_times(self, final_time: float | None = None) -> np.ndarray:
-        """Node times ``t_k = k T / N`` [s].
+        """Node times ``t_k = s_k T`` [s] (``k T / N`` on the uniform grid).
 
         Parameters
         ----------
@@ -430,7 +460,7 @@ class Problem:
         ndarray, shape (N + 1,)
         """
         T = self._fixed_horizon("node_times()") if final_time is None else float(final_time)
-        return np.linspace(0.0, T, self.N + 1)
+        return np.linspace(0.0, T, self.N + 1) if getattr(self, "uniform_grid", True) else T * self.grid
 
     def _fixed_horizon(self, what: str) -> float:
         if self.free_final_time:

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import ProblemDefinitionError
 
-__all__ = ["vector", "bounds", "scale", "labels", "count", "substep_count", "horizon"]
+__all__ = ["vector", "bounds", "scale", "labels", "count", "substep_count", "horizon", "grid"]
 
 
 def vector(value: Any, name: str, size: int) -> np.ndarray:
@@ -206,3 +206,43 @@ def _duration(value: Any, name: str) -> float:
     if not (math.isfinite(result) and result > 0):
         raise ProblemDefinitionError(f"'{name}' must be finite and positive, got {result}.")
     return result
+
+
+def grid(value: Any, N: int | None) -> tuple[np.ndarray | None, int]:
+    """Node fractions of the horizon, ``0 = s_0 < s_1 < ... < s_N = 1``, and the number of intervals.
+
+    Parameters
+    ----------
+    value : array_like or None
+        The fractions, shape ``(N + 1,)``; None for the uniform grid ``s_k = k / N``.
+    N : int or None
+        The number of intervals given beside them (it must then agree), or None.
+
+    Returns
+    -------
+    fractions : ndarray, shape (N + 1,), or None
+        None for the uniform grid (none given, or one given that is uniform to 1e-15).
+    N : int
+    """
+    if value is None:
+        if N is None:
+            raise ProblemDefinitionError("'N' (the number of intervals) or 'grid' (the node fractions) is needed.")
+        return None, count(N, "N", 1)
+    try:
+        s = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ProblemDefinitionError(f"'grid' must be a vector of node fractions, got {value!r}.") from None
+    if s.ndim != 1 or s.size < 2:
+        raise ProblemDefinitionError(f"'grid' must be a vector of at least 2 node fractions, got shape {s.shape}.")
+    if N is not None and count(N, "N", 1) != s.size - 1:
+        raise ProblemDefinitionError(f"'grid' has {s.size} nodes, so N must be {s.size - 1}, got N = {N}.")
+    if not np.all(np.isfinite(s)) or s[0] != 0.0 or s[-1] != 1.0:
+        raise ProblemDefinitionError(f"'grid' must run from 0 to 1 (fractions of the horizon), got {s[0]} .. {s[-1]}.")
+    step = np.diff(s)
+    if np.any(step <= 0.0):
+        k = int(np.flatnonzero(step <= 0.0)[0])
+        raise ProblemDefinitionError(f"'grid' must increase strictly: s[{k}] = {s[k]} >= s[{k + 1}] = {s[k + 1]}.")
+    N = s.size - 1
+    if np.max(np.abs(s - np.arange(N + 1) / N)) <= 1e-15:
+        return None, N
+    return s, N

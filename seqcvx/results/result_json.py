@@ -108,7 +108,8 @@ def result_to_dict(result: Result) -> dict[str, Any]:
             between the nodes, nodes included) with ``between_nodes_time`` [s]; a time is None where
             there is no violation, ``nodes`` None for a result saved before it was recorded.
         ``problem``
-            ``name``, ``N``, ``horizon`` [s] (a number, or ``[T_min, T_max]`` when the final time is
+            ``name``, ``N``, ``grid`` (the node fractions of the horizon, N + 1 numbers; None for a result
+            saved before grids were kept), ``horizon`` [s] (a number, or ``[T_min, T_max]`` when the final time is
             free), ``free_final_time``, ``state_names``, ``state_units``, ``control_names``,
             ``control_units``, ``parameter_names``, ``parameter_units``, ``parameter_bounds``
             (``[lower, upper]``, ``n_p`` numbers each), ``path_names``, ``between_nodes``.
@@ -149,6 +150,7 @@ def result_to_dict(result: Result) -> dict[str, Any]:
         "problem": {
             "name": problem.name,
             "N": problem.N,
+            "grid": getattr(problem, "grid", None),
             "horizon": problem.horizon,
             "free_final_time": problem.free_final_time,
             "state_names": problem.state_names,

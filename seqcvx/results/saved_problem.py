@@ -18,7 +18,7 @@ class SavedProblem:
     A result saved with :meth:`~seqcvx.Result.save` and read back with :func:`~seqcvx.load_result`
     has one as its ``problem``: each attribute of the original problem that is plain data is an
     attribute here too (``state_names``, ``x_bounds``, ``N``, ``horizon``, ``x0``, ``x_scale``, ...,
-    and :attr:`t`, :attr:`dt`), so the result's figures and summaries work.  The dynamics, the
+    and :attr:`t`, :attr:`dt`, :meth:`interval_lengths`), so the result's figures and summaries work.  The dynamics, the
     objective, the constraints and the methods that evaluate them are not kept: asking for one raises
     an AttributeError saying so (to simulate or solve again, build the Problem again).  The grid's
     :attr:`t`, :attr:`dt` and :meth:`node_times` are the Problem's own.
@@ -34,6 +34,7 @@ class SavedProblem:
     t = Problem.t
     dt = Problem.dt
     node_times = Problem.node_times
+    interval_lengths = Problem.interval_lengths
     _fixed_horizon = Problem._fixed_horizon
 
     @classmethod

@@ -36,6 +36,7 @@ from ..iteration.solve import solve
 from ..problem.phases import Phases
 from ..problem.problem import Problem
 from ..results.result import Result
+from ..transcription.regrid import resampled_controls, resampled_states
 from ..transcription.simulate import check_problem
 from .executors import LocalProcesses, TaskLost, make_executor
 from .progress import ProgressBar
@@ -129,32 +130,14 @@ def _runs(points: list[_Point], order: list[int], run_length: int) -> list[list[
     return [[points[i] for i in order[start:stop]] for start, stop in itertools.pairwise(bounds)]
 
 
-def _resampled_states(x: np.ndarray, N: int) -> np.ndarray:
-    """Node values ``x`` (M + 1, k) interpolated linearly in normalised time t / T at the N + 1 nodes of N
-    intervals: shape (N + 1, k)."""
-    old = np.linspace(0.0, 1.0, x.shape[0])
-    new = np.linspace(0.0, 1.0, N + 1)
-    return np.stack([np.interp(new, old, column) for column in x.T], axis=1).reshape(N + 1, x.shape[1])
-
-
-def _resampled_controls(u: np.ndarray, N: int) -> np.ndarray:
-    """Zero-order-hold controls ``u`` (M, n_u) averaged over each of N intervals of normalised time.
-
-    The average of the piecewise-constant control over each new interval (the integral of the control,
-    piecewise linear in t / T, differenced): the same controls for M = N, each repeated for N a multiple of
-    M, the same impulse over the horizon for any N.
-    """
-    integral = np.vstack([np.zeros((1, u.shape[1])), np.cumsum(u, axis=0) / u.shape[0]])  # at the M + 1 nodes
-    return np.diff(_resampled_states(integral, N), axis=0) * N
-
-
 def warm_start_guess(neighbour: Result, problem: Problem) -> dict[str, Any] | None:
     """The initial guess a solved neighbour gives ``problem``: its states and controls on the point's own grid.
 
     The neighbour's trajectory is carried over in normalised time ``t / T``, so that a neighbour on
     another horizon or another number of intervals gives a guess on the point's own grid:
 
-    - its node states interpolated linearly at ``k / N``, the first replaced by the point's own ``x0``
+    - its node states interpolated linearly at the point's node fractions (``k / N`` on a uniform grid), the
+      first replaced by the point's own ``x0``
       (the guess must start there); they are not simulated again, which on an unstable vehicle over
       another horizon would drift far from the neighbour's path;
     - its zero-order-hold controls averaged over each of the point's N intervals (the same controls
@@ -185,9 +168,10 @@ def warm_start_guess(neighbour: Result, problem: Problem) -> dict[str, Any] | No
         return None
     if problem.n_p and np.shape(neighbour.parameters) != (problem.n_p,):
         return None
-    states = _resampled_states(x, problem.N)
+    old = np.asarray(neighbour.t, dtype=float) / float(neighbour.t[-1])  # its node fractions
+    states = resampled_states(x, old, problem.grid)
     states[0] = problem.x0
-    controls = np.clip(_resampled_controls(u, problem.N), *problem.u_bounds)
+    controls = np.clip(resampled_controls(u, old, problem.grid), *problem.u_bounds)
     guess: dict[str, Any] = {"x": states, "u": controls}
     if problem.free_final_time:
         low, high = problem.final_time_bounds

@@ -83,7 +83,8 @@ def _rk4_step(model: FlowModel, x: np.ndarray, w: np.ndarray, h: float) -> np.nd
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def flow(model: FlowModel, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def flow(model: FlowModel, x: np.ndarray, w: np.ndarray,
+         intervals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Propagate each row of ``x`` over one interval under the matching row of ``w``.
 
     Parameters
@@ -94,15 +95,17 @@ def flow(model: FlowModel, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np
         Start states.
     w : ndarray, shape (K, n_w)
         Constant extended controls.
+    intervals : ndarray of int, shape (K,), optional
+        The interval of each row (by default the N intervals in order).
 
     Returns
     -------
     end : ndarray, shape (K, n_x)
-        States after one interval ``dt``.
+        States after one interval.
     middle : ndarray, shape (K, n_x)
         States after half an interval.
     """
-    h = model.dt / model.substeps
+    h = model.step_lengths(intervals, model.substeps)
     middle = x
     for step in range(model.substeps):
         x = _rk4_step(model, x, w, h)
@@ -132,9 +135,9 @@ def rollout(model: FlowModel, w: np.ndarray, *, substeps: int = 2) -> np.ndarray
     """
     x = np.empty((model.N + 1, model.n_x))
     x[0] = model.x0
-    h = model.dt / substeps
     for k in range(model.N):
         state = x[k : k + 1]
+        h = model.step_lengths(np.array([k]), substeps)
         try:
             for _ in range(substeps):
                 state = _rk4_step(model, state, w[k : k + 1], h)
@@ -145,13 +148,16 @@ def rollout(model: FlowModel, w: np.ndarray, *, substeps: int = 2) -> np.ndarray
     return x
 
 
-def _magnus_matrices(model: FlowModel, middle: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _magnus_matrices(model: FlowModel, middle: np.ndarray, w: np.ndarray,
+                     intervals: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """ZOH matrices from the midpoint Jacobians by one batched augmented matrix exponential."""
     n, m = model.n_x, model.n_w
     A, B = model.jac(middle, w)
+    dt = model.step_lengths(intervals)
+    dt = dt[:, :, None] if isinstance(dt, np.ndarray) else dt
     augmented = np.zeros((middle.shape[0], n + m, n + m))
-    augmented[:, :n, :n] = A * model.dt
-    augmented[:, :n, n:] = B * model.dt
+    augmented[:, :n, :n] = A * dt
+    augmented[:, :n, n:] = B * dt
     exponential = scipy.linalg.expm(augmented)
     return exponential[:, :n, :n], exponential[:, :n, n:]
 
@@ -217,7 +223,7 @@ def discretize_many(
     try:
         with np.errstate(all="ignore"):
             batch = _linearise(_Unchecked(model), x[:, :-1].reshape(M * N, n), w.reshape(M * N, n_w), derivatives,
-                               inner)
+                               inner, intervals=np.tile(np.arange(N), M))
         end, A, B, *rest = batch
         sound = (end.shape == (M * N, n) and A.shape == (M * N, n, n) and B.shape == (M * N, n, n_w)
                  and all(np.isrealobj(m) and np.all(np.isfinite(m)) for m in (end, A, B, *(rest[0] if rest else ()))))
@@ -245,8 +251,8 @@ def _checked_discretization(model: FlowModel, x: np.ndarray, w: np.ndarray, deri
     return Discretization(A=A, B=B, flow=end, defect=end - x[1:], inner=rest[0] if rest else None)
 
 
-def partial_flow(model: FlowModel, x: np.ndarray, w: np.ndarray,
-                 fractions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def partial_flow(model: FlowModel, x: np.ndarray, w: np.ndarray, fractions: np.ndarray,
+                 intervals: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """States a fraction of an interval after its start, with their exact sensitivities.
 
     Each row is integrated by ``substeps`` RK4 steps of length ``fraction * dt / substeps``:
@@ -262,6 +268,8 @@ def partial_flow(model: FlowModel, x: np.ndarray, w: np.ndarray,
         The intervals' extended controls.
     fractions : ndarray, shape (K,)
         Where in the interval, in (0, 1].
+    intervals : ndarray of int, shape (K,)
+        The interval of each row.
 
     Returns
     -------
@@ -269,7 +277,7 @@ def partial_flow(model: FlowModel, x: np.ndarray, w: np.ndarray,
     d_state_dx : ndarray, shape (K, n_x, n_x)
     d_state_dw : ndarray, shape (K, n_x, n_w)
     """
-    h = (np.asarray(fractions, dtype=float) * (model.dt / model.substeps))[:, None]
+    h = np.asarray(fractions, dtype=float)[:, None] * model.step_lengths(intervals, model.substeps)
     if not isinstance(model.engine, NumpyEngine):
         with np.errstate(all="ignore"):
             values = model.engine.variational_flow(model, x, w, h, model.substeps)
@@ -303,21 +311,23 @@ class _Unchecked:
 
 
 def _linearise(model: FlowModel, x: np.ndarray, w: np.ndarray, derivatives: Derivatives,
-               inner: bool = False, checked: bool = False) -> tuple[Any, ...]:
-    """End states and ZOH matrices of the intervals starting at the rows of ``x`` (K, n_x); ``checked``: by the
-    numpy engine, whose per-call checks of the user's code name what is wrong and where."""
+               inner: bool = False, checked: bool = False, intervals: np.ndarray | None = None) -> tuple[Any, ...]:
+    """End states and ZOH matrices of the intervals starting at the rows of ``x`` (K, n_x), ``intervals`` their
+    indices (the N in order by default); ``checked``: by the numpy engine, whose per-call checks of the user's
+    code name what is wrong and where."""
     if derivatives == "magnus":
-        end, middle = flow(model, x, w)
-        return (end, *_magnus_matrices(model, middle, w))
+        end, middle = flow(model, x, w, intervals)
+        return (end, *_magnus_matrices(model, middle, w, intervals))
     engine = NumpyEngine() if checked else model.engine
-    return engine.variational_flow(model, x, w, model.dt / model.substeps, model.substeps, inner)
+    return engine.variational_flow(model, x, w, model.step_lengths(intervals, model.substeps), model.substeps,
+                                   inner)
 
 
 def _failure_location(model: FlowModel, x: np.ndarray, w: np.ndarray, derivatives: Derivatives) -> str:
     """Say on which interval the user's code raises, by linearising the intervals one at a time."""
     for k in range(model.N):
         try:
-            _linearise(model, x[k : k + 1], w[k : k + 1], derivatives, checked=True)
+            _linearise(model, x[k : k + 1], w[k : k + 1], derivatives, checked=True, intervals=np.array([k]))
         except Exception:
             return interval_note(model, k, x[k], w)
     return "seqcvx: raised on the whole batch of intervals, though on none of them alone"

@@ -12,6 +12,9 @@ flow, its exact derivatives and the re-simulation treat all of them alike:
   is ``f`` itself: the exact sensitivity of the flow to the final time comes out of the
   same variational equations as the others.
 
+On a non-uniform grid (``Problem.grid``) interval ``k`` is ``T (s_{k+1} - s_k)`` seconds long, or
+``s_{k+1} - s_k`` in normalised time: :meth:`FlowModel.step_lengths` gives each row of a batch its own.
+
 Without parameters and with a fixed horizon, ``w = u`` and :meth:`FlowModel.f` is the
 problem's dynamics unchanged.
 """
@@ -52,7 +55,14 @@ class FlowModel:
     n_w : int
         Components of an extended control, ``n_u + n_q``.
     dt : float
-        Interval length in the model's own time: ``T / N`` [s], or ``1 / N`` for a free final time.
+        Interval length in the model's own time on the uniform grid: ``T / N`` [s], or ``1 / N`` for a
+        free final time (NaN on a non-uniform grid: see :attr:`lengths`).
+    uniform : bool
+        Whether the grid is uniform.
+    lengths : ndarray, shape (N,)
+        Every interval's length in the model's own time.
+    span : float
+        The horizon in the model's own time: ``T`` [s], or 1 for a free final time.
     substeps : int
         Runge-Kutta 4 steps per interval.
     x0, x_scale : ndarray, shape (n_x,)
@@ -70,11 +80,38 @@ class FlowModel:
         self.free_time = problem.free_final_time
         self.n_q = self.n_p + int(self.free_time)
         self.n_w = self.n_u + self.n_q
-        self.dt = 1.0 / self.N if self.free_time else problem.horizon / self.N
+        self.uniform = problem.uniform_grid
+        span = 1.0 if self.free_time else float(problem.horizon)
+        if self.uniform:
+            self.dt = span / self.N
+            self.span = self.N * self.dt
+            self.lengths = np.full(self.N, self.dt)
+        else:
+            self.dt, self.span, self.lengths = np.nan, span, span * np.diff(problem.grid)
         self.substeps = problem.substeps
         self.x0, self.x_scale, self.state_names = problem.x0, problem.x_scale, problem.state_names
         self.w_scale = np.concatenate([problem.u_scale, problem.p_scale,
                                        [problem.final_time_scale] if self.free_time else []])
+
+    def step_lengths(self, intervals: np.ndarray | None = None, parts: int = 1) -> float | np.ndarray:
+        """The length of ``1 / parts`` of an interval for each row of a batch, in the model's own time.
+
+        Parameters
+        ----------
+        intervals : ndarray of int, shape (K,), optional
+            The interval of each row (by default the N intervals in order).
+        parts : int
+            Into how many equal steps each interval is cut (Runge-Kutta substeps).
+
+        Returns
+        -------
+        float or ndarray, shape (K, 1)
+            One float on the uniform grid (the same for every row), else a column.
+        """
+        if self.uniform:
+            return self.dt / parts
+        lengths = self.lengths if intervals is None else self.lengths[np.asarray(intervals)]
+        return (lengths / parts)[:, None]
 
     @property
     def engine(self) -> CasadiEngine | NumpyEngine:

@@ -304,7 +304,7 @@ def linearise_constraints(problem: Problem, model: FlowModel, x: np.ndarray, w: 
                Sw.reshape(-1, problem.n_x, model.n_w))
     if points.extra_interval.size:
         k = points.extra_interval
-        s, Sx, Sw = partial_flow(model, x[k], w[k], points.extra_fraction)
+        s, Sx, Sw = partial_flow(model, x[k], w[k], points.extra_fraction, k)
         inside(k, k + points.extra_fraction, s, Sx, Sw)
     start = None
     if problem.boundary is not None:  # last, so that the rows before keep their order

@@ -91,9 +91,9 @@ def accurate_flow(model: FlowModel, x: np.ndarray, w: np.ndarray, steps: int,
     ----------
     model : FlowModel
         The problem's dynamics on extended controls (controls, parameters, final time).
-    x : ndarray, shape (K, n_x)
-        Start states, one interval per row.
-    w : ndarray, shape (K, n_w)
+    x : ndarray, shape (N, n_x)
+        Start states, one interval per row, in order.
+    w : ndarray, shape (N, n_w)
         Constant controls.
     steps : int
         Steps per interval (>= 1).
@@ -102,10 +102,10 @@ def accurate_flow(model: FlowModel, x: np.ndarray, w: np.ndarray, steps: int,
 
     Returns
     -------
-    ndarray, shape (samples, K, n_x)
-        States at ``t_k + j * dt / samples`` for ``j = 1 .. samples``; the last is the end state.
+    ndarray, shape (samples, N, n_x)
+        States at ``t_k + j * (t_{k+1} - t_k) / samples`` for ``j = 1 .. samples``; the last is the end state.
     """
-    h = model.dt / steps
+    h = model.step_lengths(None, steps)
     out = np.empty((samples,) + x.shape)
     # Sample j lies in step floor(j * steps / samples) at the fraction j * steps / samples - that step.
     where = np.arange(1, samples + 1) * steps

@@ -301,7 +301,8 @@ def simulate(
         T = check_final_time(problem, final_time)
         clocked = simulate(problem.clocked, u, final_time=final_time, parameters=parameters, rtol=rtol, atol=atol,
                            samples=samples, method=method,
-                           x_nodes=None if x_nodes is None else with_clock(_nodes(problem, x_nodes), T))
+                           x_nodes=None if x_nodes is None else with_clock(_nodes(problem, x_nodes),
+                                                                           problem.node_times(T)))
         return without_clock(clocked, problem.n_x)
     u = check_controls(problem, u)
     p = check_parameters(problem, parameters)
@@ -329,8 +330,11 @@ def simulate(
     else:
         x, fine = shot
         x_fine = np.concatenate([x[:1], fine.transpose(1, 0, 2).reshape(-1, problem.n_x)])
-    offsets = np.arange(1, samples + 1) * (T / (problem.N * samples))
-    t_fine = np.concatenate([t[:1], (t[:-1, None] + offsets[None, :]).ravel()])
+    if problem.uniform_grid:
+        offsets = (np.arange(1, samples + 1) * (T / (problem.N * samples)))[None, :]
+    else:
+        offsets = np.diff(t)[:, None] * (np.arange(1, samples + 1) / samples)[None, :]
+    t_fine = np.concatenate([t[:1], (t[:-1, None] + offsets).ravel()])
     bound, bound_time = _bound_violation(problem, t_fine, x_fine)
     path, path_time = _path_violation(problem, u, p, t, x, t_fine, x_fine)
     nodes = x if x_nodes is None else x_nodes
@@ -430,15 +434,14 @@ def _interval_by_interval(model: FlowModel, w: np.ndarray, rtol: float, atol: fl
     one ``solve_ivp`` call per interval (in the model's own time)."""
     x = np.empty((model.N + 1, model.n_x))
     x[0] = model.x0
-    fine = np.linspace(0.0, model.dt, samples + 1)
     atol_scaled = atol * model.x_scale
     x_fine = [x[:1]]
     for k in range(model.N):
-        wk = w[k : k + 1]
+        wk, dt = w[k : k + 1], float(model.lengths[k])
         try:
             sol = solve_ivp(lambda _, y, wk=wk: model.f(y[None, :], wk, checked=False)[0],
-                            (0.0, model.dt), x[k], method="DOP853", rtol=rtol, atol=atol_scaled,
-                            t_eval=fine, first_step=model.dt)
+                            (0.0, dt), x[k], method="DOP853", rtol=rtol, atol=atol_scaled,
+                            t_eval=np.linspace(0.0, dt, samples + 1), first_step=dt)
         except Exception as exc:
             exc.add_note(interval_note(model, k, x[k], w))
             raise
