@@ -16,6 +16,7 @@ if TYPE_CHECKING:
     from .models import brachistochrone, double_integrator, electric_car, seed_pulse, van_der_pol
     from .problem.phases import Phases
     from .problem.problem import Problem
+    from .refinement.refine import Refinement, refine
     from .results.result import Iterate, Result, Status
     from .results.result_file import load_result
     from .sweeps.sweep import sweep
@@ -24,7 +25,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Problem", "Phases", "solve", "simulate", "check_derivatives", "Result", "Status", "Iterate", "Simulation",
-    "load_result", "sweep", "SweepTable", "SweepRow",
+    "load_result", "sweep", "SweepTable", "SweepRow", "refine", "Refinement",
     "electric_car", "seed_pulse", "van_der_pol", "double_integrator", "brachistochrone",
     "ProblemDefinitionError", "DynamicsError", "ConstraintError", "SolverUnavailableError", "TracingError",
 ]
@@ -37,6 +38,7 @@ _SOURCES = {
     "check_derivatives": ".iteration.derivative_check", "Result": ".results.result", "Status": ".results.result",
     "Iterate": ".results.result", "Simulation": ".transcription.simulate", "load_result": ".results.result_file",
     "sweep": ".sweeps.sweep", "SweepTable": ".sweeps.table", "SweepRow": ".sweeps.table",
+    "refine": ".refinement.refine", "Refinement": ".refinement.refine",
     "electric_car": ".models", "seed_pulse": ".models", "van_der_pol": ".models", "double_integrator": ".models",
     "brachistochrone": ".models",
     "ProblemDefinitionError": ".errors", "DynamicsError": ".errors", "ConstraintError": ".errors",

@@ -13,8 +13,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "seqcvx"
 README = (PACKAGE.parent / "README.md").read_text(encoding="utf-8")
 
 #: The layers from the bottom up: each may import those before it.
-LAYERS = ["errors", "problem", "evaluation", "transcription", "backends", "results", "iteration", "sweeps", "models",
-          "cli"]
+LAYERS = ["errors", "problem", "evaluation", "transcription", "backends", "results", "iteration", "sweeps",
+          "refinement", "models", "cli"]
 
 
 def _rank(module: str) -> int:

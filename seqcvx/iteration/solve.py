@@ -396,6 +396,7 @@ def solve(
             seen = None if callback is None else (lambda iterate, x, u: callback(iterate, x[:, :n], u))
             clocked = _Solve(problem.clocked, solver, settings, seen).run(clocked_guess(problem, initial_guess))
             return replace(clocked, x=clocked.x[:, :n], defect=clocked.defect[:, :n],
+                           costates=None if clocked.costates is None else clocked.costates[:, :n],
                            simulation=without_clock(clocked.simulation, n), problem=problem)
         return _Solve(problem, solver, settings, callback).run(initial_guess)
 
@@ -419,6 +420,7 @@ class _Solve:
         self._dense: tuple[np.ndarray, Simulation] | None = None
         self._exact_rejected = 0
         self._kkt = math.nan  # the KKT residual at the reference (NaN at the guess)
+        self._costates: np.ndarray | None = None  # the last accepted optimality step's dynamics multipliers
         self.objective_weight = 1.0  # RESTORATION_WEIGHT while restoring feasibility
         self._restoration_predicted: list[float] = []  # each restoration step's predicted reduction, relative
         self._probed = False  # whether this restoration's model was probed at the weight's floor (see probe)
@@ -602,6 +604,8 @@ class _Solve:
                 reference = new
             if accepted:
                 self._kkt = kkt
+                if not self.restoring and candidate.dynamics_multipliers is not None:  # physical: λ̂ / x_scale
+                    self._costates = candidate.dynamics_multipliers / self.problem.x_scale
                 # Multipliers that jump by an order of magnitude come from a step far from where they mean
                 # anything: a curvature built from them would feed the next jump; take a first-order step.
                 jump = (self._last_multiplier is not None and candidate.multiplier
@@ -1052,6 +1056,7 @@ class _Solve:
             final_time=self.model.final_time(reference.w),
             parameters=np.zeros(0) if p is None else p[0].copy(),
             problem=problem, defect=reference.linear.defect, kkt_residual=self._kkt, engine=self.model.engine.name,
+            costates=None if self._costates is None else self._costates.copy(),
         )
         log_summary(result)
         return result

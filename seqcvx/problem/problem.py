@@ -296,7 +296,7 @@ class Problem:
         self.final_time_scale = high
         self.substeps_given = substeps is not None
         if substeps is None:
-            substeps = max(2, 2 * math.ceil(_RK_STEPS_PER_HORIZON / (2 * self.N)))
+            substeps = _default_substeps(self.N)
 
         self.dynamics = dynamics
         self.n_x = x0.size
@@ -417,6 +417,35 @@ class Problem:
         finer = copy.copy(self)
         finer.substeps = substep_count(substeps)
         return finer
+
+    def with_grid(self, grid: Any) -> Problem:
+        """A copy of the problem on other node fractions (what :func:`~seqcvx.refine` solves on each mesh).
+
+        The objective, the constraints and every function are the same: they must not depend on the grid (an
+        integral cost written as a state, ``c' = L(x, u)``, does not; one summed over the intervals with their
+        lengths does, and needs the problem built again instead).  A default ``substeps`` is derived for the new
+        N; the copy has no ``initial_guess`` (its arrays were for the old grid).
+
+        Parameters
+        ----------
+        grid : array_like, shape (M + 1,)
+            Node fractions of the horizon, ``0 = s_0 < ... < s_M = 1``.
+
+        Returns
+        -------
+        Problem
+            A shallow copy with ``N = M``.
+        """
+        fractions, N = parse_grid(grid, None)
+        moved = copy.copy(self)
+        moved.N, moved.uniform_grid = N, fractions is None
+        moved.grid = np.linspace(0.0, 1.0, N + 1) if fractions is None else fractions
+        moved.initial_guess = None
+        if not self.substeps_given:
+            moved.substeps = _default_substeps(N)
+        if self.clocked is not None:
+            moved.clocked = self.clocked.with_grid(moved.grid)
+        return moved
 
     # -- the grid ----------------------------------------------------------------------------
 
@@ -672,3 +701,8 @@ def _middle(limits: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     low = np.where(np.isfinite(lower), lower, np.minimum(upper, 0.0))
     high = np.where(np.isfinite(upper), upper, np.maximum(lower, 0.0))
     return np.where(np.isfinite(low) & np.isfinite(high), 0.5 * (low + high), 0.0)
+
+
+def _default_substeps(N: int) -> int:
+    """The default Runge-Kutta steps per interval of N intervals: ``max(2, 2 ceil(400 / N))``."""
+    return max(2, 2 * math.ceil(_RK_STEPS_PER_HORIZON / (2 * N)))

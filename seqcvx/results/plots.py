@@ -565,3 +565,55 @@ def plot_convergence(result: _Solution) -> Figure:
     fig.suptitle(f"Convergence ({result.solver}): {result.status.name.lower()}, "
                  f"{result.iterations} iterations")
     return fig
+
+
+def plot_refinement(refinement: object, path: object = None) -> Figure:
+    """A mesh refinement (:class:`~seqcvx.refinement.refine.Refinement`): the last mesh's controls over its nodes,
+    its node density (intervals per second, against the first mesh's), and each mesh's intervals and estimate.
+
+    Parameters
+    ----------
+    refinement : Refinement
+        What :func:`~seqcvx.refine` returned.
+    path : str or Path, optional
+        Where to save the figure.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    result, meshes = refinement.result, refinement.meshes  # type: ignore[attr-defined]
+    problem = result.problem
+    fig = Figure(figsize=(10.0, 8.0), layout="constrained")
+    top, middle, bottom = fig.subplots(3, 1)
+    for j, name in enumerate(problem.control_names):
+        top.step(result.t, np.append(result.u[:, j], result.u[-1, j]), where="post", label=name)
+    for t in result.t:
+        top.axvline(t, color="0.85", linewidth=0.5, zorder=0)
+    top.set_ylabel("controls")
+    top.set_xlim(result.t[0], result.t[-1])
+    _legend(top)
+    first = meshes[0].grid * result.t[-1]
+    for times, style, label in ((first, "--", f"first mesh, N = {meshes[0].N}"),
+                                (result.t, "-", f"last mesh, N = {meshes[-1].N}")):
+        middle.step(times, np.append(1.0 / np.diff(times), 1.0 / (times[-1] - times[-2])), where="post",
+                    linestyle=style, label=label)
+    middle.set_yscale("log")
+    middle.set_ylabel("intervals per second")
+    middle.set_xlabel("Time [s]")
+    middle.set_xlim(result.t[0], result.t[-1])
+    middle.grid(True, alpha=0.4)
+    _legend(middle)
+    number = np.arange(1, len(meshes) + 1)
+    bottom.plot(number, [mesh.N for mesh in meshes], "o-", label="intervals N")
+    bottom.plot(number, [mesh.estimate for mesh in meshes], "s-", label="estimate")
+    bottom.axhline(refinement.tolerance, color="0.5", linestyle=":", label="tolerance")  # type: ignore[attr-defined]
+    bottom.set_yscale("log")
+    bottom.set_xlabel("mesh")
+    bottom.xaxis.set_major_locator(MaxNLocator(integer=True))
+    bottom.grid(True, alpha=0.4)
+    _legend(bottom)
+    fig.suptitle(f"{problem.name}: mesh refinement, cost {float(result.cost):.10g}")
+    if path is not None:
+        fig.savefig(path)
+    return fig

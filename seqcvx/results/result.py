@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..transcription.interval_error import IntervalErrors, interval_errors
 from .archive import write_archive
 from .phase_views import PhaseView, phase_views
 from .saved_problem import SavedProblem
@@ -179,6 +180,12 @@ class Result:
     engine : str
         What evaluated the flows and their derivatives: ``"casadi"`` or ``"numpy"`` (see ``solve``'s ``engine``;
         where CasADi could not trace the problem, ``message`` says why).
+    costates : ndarray, shape (N, n_x), or None
+        The discrete costates: the multipliers of the dynamics ``x_{k+1} = Φ_k(x_k, u_k)`` in the last accepted
+        subproblem (outside a feasibility restoration), in the objective's units per state unit, row k the
+        sensitivity of the cost to the state reached at node k + 1 (up to sign, to first order); None where the
+        back-end gave no dual variables or no step was accepted.  The cost error estimate of
+        :meth:`interval_errors` weighs the intervals' state errors with them.
     """
 
     t: np.ndarray
@@ -199,6 +206,7 @@ class Result:
     defect: np.ndarray = field(repr=False)
     kkt_residual: float = math.nan
     engine: str = "numpy"
+    costates: np.ndarray | None = field(default=None, repr=False)
     success: bool = field(init=False)
 
     def __post_init__(self) -> None:
@@ -216,6 +224,27 @@ class Result:
         """Each phase of a solve of :class:`~seqcvx.Phases` in its own states and physical time, one after the
         other (:mod:`seqcvx.results.phase_views`); empty for a single problem."""
         return phase_views(self)
+
+    def interval_errors(self) -> IntervalErrors:
+        """The error estimate of each interval against the continuous problem
+        (:mod:`seqcvx.transcription.interval_error`): the control's representation and the flow's integration.
+
+        Returns
+        -------
+        IntervalErrors
+            ``control``, ``flow`` and ``total``, each of shape (N,), in scaled state units, and ``cost`` (the
+            objective's units) weighed by :attr:`costates` where there are any.
+
+        Raises
+        ------
+        TypeError
+            For a result read back with :func:`seqcvx.load_result`, whose problem has no code to simulate.
+        """
+        if isinstance(self.problem, SavedProblem):
+            raise TypeError(self.problem.not_a_problem())
+        return interval_errors(self.problem, self.x, self.u,
+                               final_time=self.final_time if self.problem.free_final_time else None,
+                               parameters=self.parameters, costates=self.costates)
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the result to a portable ``.npz`` file; :func:`seqcvx.load_result` reads it back.

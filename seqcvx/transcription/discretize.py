@@ -39,7 +39,7 @@ from ..evaluation.numpy_flow import NumpyEngine
 from .flow_model import FlowModel
 
 __all__ = ["Discretization", "DERIVATIVES", "discretize", "discretize_many", "flow", "partial_flow", "rollout",
-           "interval_note"]
+           "interval_note", "varying_flow"]
 
 #: The accepted values of ``derivatives`` (see the module docstring).
 DERIVATIVES = ("magnus", "variational")
@@ -74,13 +74,42 @@ class Discretization:
     inner: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
-def _rk4_step(model: FlowModel, x: np.ndarray, w: np.ndarray, h: float) -> np.ndarray:
-    """One classical Runge-Kutta 4 step of length ``h`` for a batch; x (K, n_x), w (K, n_w)."""
+def _rk4_step(model: FlowModel, x: np.ndarray, w: np.ndarray, h: float | np.ndarray,
+              w_middle: np.ndarray | None = None, w_end: np.ndarray | None = None) -> np.ndarray:
+    """One classical Runge-Kutta 4 step of length ``h`` for a batch; x (K, n_x), w (K, n_w) at the step's start,
+    ``w_middle`` and ``w_end`` at its middle and end when the control varies (``w`` throughout by default)."""
+    w_middle = w if w_middle is None else w_middle
     k1 = model.f(x, w)
-    k2 = model.f(x + 0.5 * h * k1, w)
-    k3 = model.f(x + 0.5 * h * k2, w)
-    k4 = model.f(x + h * k3, w)
+    k2 = model.f(x + 0.5 * h * k1, w_middle)
+    k3 = model.f(x + 0.5 * h * k2, w_middle)
+    k4 = model.f(x + h * k3, w if w_end is None else w_end)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def varying_flow(model: FlowModel, x: np.ndarray, controls: Any, lengths: np.ndarray) -> np.ndarray:
+    """The transcription's Runge-Kutta flow over intervals of given lengths under controls that vary inside them.
+
+    Parameters
+    ----------
+    model : FlowModel
+        The problem's dynamics on extended controls (controls, parameters, final time).
+    x : ndarray, shape (K, n_x)
+        Start states.
+    controls : callable
+        ``controls(fraction) -> ndarray (K, n_w)``: the extended controls a fraction (0 to 1) of the way along.
+    lengths : ndarray, shape (K,)
+        Each row's interval length in the model's own time.
+
+    Returns
+    -------
+    ndarray, shape (K, n_x)
+        The states after ``model.substeps`` RK4 steps over each length.
+    """
+    steps = model.substeps
+    h = (np.asarray(lengths, dtype=float) / steps)[:, None]
+    for j in range(steps):
+        x = _rk4_step(model, x, controls(j / steps), h, controls((j + 0.5) / steps), controls((j + 1) / steps))
+    return x
 
 
 def flow(model: FlowModel, x: np.ndarray, w: np.ndarray,

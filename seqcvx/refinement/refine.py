@@ -1,0 +1,267 @@
+""":func:`refine`: solve on a coarse grid, estimate every interval's error, refine, and solve again until the
+estimate is below a tolerance.
+
+Each mesh is solved by :func:`~seqcvx.solve` (verified by its re-simulation as always), from the previous mesh's
+solution carried onto the new grid in normalised time (:func:`~seqcvx.sweeps.sweep.warm_start_guess`; from the cold
+guess again if that solve fails).  Its estimate is the sum over the intervals of
+:class:`~seqcvx.transcription.interval_error.IntervalErrors` (the control's representation and the flow's
+integration), by default ``.cost`` over ``max(|J|, 1)``: the estimated error of the optimal cost, relative
+(absolute for a cost below 1); with ``measure="state"`` (or where the back-end gives no costates) ``.total``, in
+scaled state units, which the intervals' state errors add to along the trajectory.  The next grid cuts the
+intervals above their share of the tolerance and merges neighbours far below it (:mod:`seqcvx.refinement.mesh`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import NonFiniteError, ProblemDefinitionError
+from ..iteration.solve import solve
+from ..problem.problem import Problem
+from ..results.result import Result, Status
+from ..sweeps.sweep import warm_start_guess
+from ..transcription.interval_error import IntervalErrors, flow_setting
+from .mesh import next_grid
+
+__all__ = ["refine", "Refinement", "Mesh", "MEASURES", "DEFAULT_START", "DEFAULT_MAX_MESHES",
+           "DEFAULT_MAX_INTERVALS"]
+
+#: What a refinement's tolerance bounds (see the module docstring).
+MEASURES = ("cost", "state")
+
+#: The intervals of the first, uniform mesh when a build function is given without ``N``.
+DEFAULT_START = 20
+#: The most meshes solved.
+DEFAULT_MAX_MESHES = 12
+#: The most intervals a mesh may have.
+DEFAULT_MAX_INTERVALS = 20000
+
+
+@dataclass(frozen=True)
+class Mesh:
+    """One mesh of a refinement and what its solve gave.
+
+    Attributes
+    ----------
+    N : int
+        Its intervals.
+    grid : ndarray, shape (N + 1,)
+        Its node fractions.
+    cost : float
+        The solve's cost.
+    estimate : float
+        The sum of its intervals' error estimates (relative cost, or scaled state units: ``measure``).
+    measure : str
+        ``"cost"`` or ``"state"``: what ``estimate`` measures.
+    iterations : int
+        The solve's iterations.
+    solve_time : float
+        The solve's wall time [s].
+    status : Status
+        The solve's status.
+    warm : bool
+        Whether the kept solve started from the previous mesh's solution (else from the cold guess).
+    """
+
+    N: int
+    grid: np.ndarray
+    cost: float
+    estimate: float
+    iterations: int
+    solve_time: float
+    status: Status
+    warm: bool
+    measure: str
+
+
+@dataclass(frozen=True)
+class Refinement:
+    """What :func:`refine` returns.
+
+    Attributes
+    ----------
+    result : Result
+        The last mesh's solve (its ``problem`` on the last grid).
+    errors : IntervalErrors
+        The last mesh's error estimate per interval.
+    meshes : list of Mesh
+        Every mesh solved, in order.
+    converged : bool
+        Whether the last mesh's estimate is below the tolerance and its solve succeeded.
+    message : str
+        Why the refinement stopped.
+    tolerance : float
+        The tolerance asked for.
+    total_time : float
+        The wall time of all the meshes [s] (solves, estimates and new grids).
+    """
+
+    result: Result
+    errors: IntervalErrors
+    meshes: list[Mesh]
+    converged: bool
+    message: str
+    tolerance: float
+    total_time: float
+
+    @property
+    def estimate(self) -> float:
+        """The last mesh's estimate (:attr:`Mesh.estimate`)."""
+        return self.meshes[-1].estimate
+
+    def plot(self, path: Any = None) -> Any:
+        """The last grid's node density over time, and each mesh's intervals and estimate.
+
+        Parameters
+        ----------
+        path : str or Path, optional
+            Where to save the figure.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from ..results.plots import plot_refinement
+
+        return plot_refinement(self, path)
+
+
+def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float, *, N: int | None = None,
+           measure: str = "cost", max_meshes: int = DEFAULT_MAX_MESHES, max_intervals: int = DEFAULT_MAX_INTERVALS,
+           merge: bool = True, initial_guess: Any = None, **solve_options: Any) -> Refinement:
+    """Solve ``problem`` on meshes refined until the error estimate is below ``tolerance``.
+
+    Parameters
+    ----------
+    problem : Problem or callable
+        A Problem whose objective and constraints do not depend on the grid (integral costs written as states),
+        solved on other grids by :meth:`~seqcvx.Problem.with_grid`; or ``build(grid) -> Problem`` taking the
+        node fractions, shape (M + 1,), for a problem whose objective sums over the intervals' lengths.
+    tolerance : float
+        The tolerance on the mesh's estimate, > 0: with ``measure="cost"`` the optimal cost's estimated error
+        over ``max(|J|, 1)``; with ``"state"`` the sum of the intervals' state errors (scaled state units; see
+        :mod:`seqcvx.transcription.interval_error`).
+    N : int, optional
+        Intervals of the first, uniform mesh: by default the Problem's own grid, or :data:`DEFAULT_START` for a
+        build function.
+    measure : {"cost", "state"}
+        What the tolerance bounds (the module docstring); ``"cost"`` falls back on ``"state"`` for a mesh whose
+        solve has no costates (a back-end without dual variables).
+    max_meshes : int
+        The most meshes solved.
+    max_intervals : int
+        The most intervals a mesh may have.
+    merge : bool
+        Also merge neighbouring intervals far below their share (:mod:`seqcvx.refinement.mesh`).
+    initial_guess : optional
+        The first mesh's guess (as :func:`~seqcvx.solve` takes it).
+    **solve_options
+        Passed to every :func:`~seqcvx.solve` (``solver``, ``max_iterations``, ...).
+
+    Returns
+    -------
+    Refinement
+
+    Raises
+    ------
+    ProblemDefinitionError
+        For a tolerance that is not a positive number, counts below 1, or a build function that does not
+        return a Problem on the grid it was given.
+    """
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (
+            math.isfinite(tolerance) and tolerance > 0):
+        raise ProblemDefinitionError(f"'tolerance' must be a positive number, got {tolerance!r}.")
+    for label, value in (("max_meshes", max_meshes), ("max_intervals", max_intervals)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+            raise ProblemDefinitionError(f"'{label}' must be an integer >= 1, got {value!r}.")
+    if measure not in MEASURES:
+        raise ProblemDefinitionError(f"'measure' must be one of {MEASURES}, got {measure!r}.")
+    if "initial_guess" in solve_options:
+        raise ProblemDefinitionError("pass 'initial_guess' to refine itself (it is the first mesh's).")
+    build = _builder(problem)
+    if N is not None:
+        grid = np.linspace(0.0, 1.0, _count(N) + 1)
+    elif isinstance(problem, Problem):
+        grid = problem.grid
+    else:
+        grid = np.linspace(0.0, 1.0, DEFAULT_START + 1)
+    started = time.perf_counter()
+    meshes: list[Mesh] = []
+    previous: Result | None = None
+    while True:
+        current = build(grid)
+        result, warm = _solved(current, previous, initial_guess if previous is None else None, solve_options)
+        errors = result.interval_errors()
+        used = measure if errors.cost is not None else "state"
+        each = errors.cost / max(abs(float(result.cost)), 1.0) if used == "cost" else errors.total
+        estimate = float(np.sum(each))
+        meshes.append(Mesh(N=current.N, grid=current.grid, cost=float(result.cost), estimate=estimate,
+                           iterations=result.iterations, solve_time=result.solve_time, status=result.status,
+                           warm=warm, measure=used))
+        message, converged = None, False
+        if not result.success:
+            message = f"mesh {len(meshes)} (N = {current.N}) did not solve: {result.status.name}: {result.message}"
+        elif estimate <= tolerance:
+            message, converged = (f"the estimate {estimate:.3g} is below the tolerance {tolerance:.3g} on mesh "
+                                  f"{len(meshes)} (N = {current.N})"), True
+        elif len(meshes) >= max_meshes:
+            message = f"max_meshes = {max_meshes} reached with the estimate {estimate:.3g} above {tolerance:.3g}"
+        if message is None:
+            model, x, w = flow_setting(result.problem, result.x, result.u, final_time=result.final_time
+                                       if current.free_final_time else None, parameters=result.parameters)
+            new = next_grid(model, x, w, each, tolerance, merge=merge)
+            if new.size - 1 > max_intervals:
+                message = (f"the next mesh would have {new.size - 1} intervals, above max_intervals = "
+                           f"{max_intervals} (the estimate {estimate:.3g} is above {tolerance:.3g})")
+        if message is not None:
+            return Refinement(result=result, errors=errors, meshes=meshes, converged=converged, message=message,
+                              tolerance=float(tolerance), total_time=time.perf_counter() - started)
+        previous, grid = result, new
+
+
+def _count(N: Any) -> int:
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 1:
+        raise ProblemDefinitionError(f"'N' must be an integer >= 1, got {N!r}.")
+    return int(N)
+
+
+def _builder(problem: Problem | Callable[[np.ndarray], Problem]) -> Callable[[np.ndarray], Problem]:
+    """``grid -> Problem``: the Problem moved onto each grid, or the build function checked on each call."""
+    if isinstance(problem, Problem):  # (itself on its own grid: with its own initial guess)
+        return lambda grid: problem if np.array_equal(grid, problem.grid) else problem.with_grid(grid)
+    if not callable(problem):
+        raise ProblemDefinitionError(f"'problem' must be a seqcvx.Problem or a function of the grid returning one, "
+                                     f"got {problem!r}.")
+
+    def build(grid: np.ndarray) -> Problem:
+        built = problem(grid)
+        if not isinstance(built, Problem) or built.N != grid.size - 1 or not np.allclose(built.grid, grid,
+                                                                                           rtol=0, atol=1e-15):
+            raise ProblemDefinitionError(
+                f"the build function must return a seqcvx.Problem on the grid it is given ({grid.size - 1} "
+                f"intervals, Problem(grid=grid, ...)), got {built!r}.")
+        return built
+
+    return build
+
+
+def _solved(problem: Problem, previous: Result | None, guess: Any,
+            options: dict[str, Any]) -> tuple[Result, bool]:
+    """The mesh's solve: from the previous mesh's solution carried over, or from the cold guess if that fails (or
+    its iterates leave where the dynamics are finite: an error the cold start would raise again, if it is the
+    problem's own)."""
+    warm_guess = None if previous is None else warm_start_guess(previous, problem)
+    if warm_guess is not None:
+        try:
+            result = solve(problem, initial_guess=warm_guess, **options)
+        except NonFiniteError:
+            result = None
+        if result is not None and result.success:
+            return result, True
+    return solve(problem, initial_guess=guess, **options), False
