@@ -202,3 +202,17 @@ def test_phases_must_share_their_grid():
     second = _effort_problem(np.linspace(0.0, 1.0, GRID.size))
     with pytest.raises(ProblemDefinitionError, match="another grid than phase 0"):
         seqcvx.Phases([first, second])
+
+
+@pytest.mark.parametrize("between_nodes", [False, True])
+def test_the_iteration_goes_on_second_order_after_the_flow_is_made_finer(between_nodes):
+    # Two long intervals in the middle of a fine grid: 2 RK4 substeps, the default for 404 intervals, are too
+    # coarse there, so the solve raises them once converged; the step after it keeps the Lagrangian's curvature
+    # (without it, 7 and 10 steps in a row were rejected at the trust weight's floor).
+    grid = np.unique(np.r_[np.linspace(0.0, 0.4, 201), np.linspace(0.4, 0.6, 5), np.linspace(0.6, 1.0, 201)])
+    problem = seqcvx.electric_car(20, between_nodes=between_nodes).with_grid(grid)
+    assert problem.N == 404 and problem.substeps == 2
+    result = seqcvx.solve(problem)
+    assert result.success and "substeps were raised from 2 to 16" in result.message
+    assert sum(not record.accepted for record in result.history) == 0
+    assert result.iterations <= (13 if between_nodes else 9)

@@ -421,6 +421,7 @@ class _Solve:
         self._exact_rejected = 0
         self._kkt = math.nan  # the KKT residual at the reference (NaN at the guess)
         self._costates: np.ndarray | None = None  # the last accepted optimality step's dynamics multipliers
+        self._accepted: SubproblemSolution | None = None  # the subproblem solution of that step
         self.objective_weight = 1.0  # RESTORATION_WEIGHT while restoring feasibility
         self._restoration_predicted: list[float] = []  # each restoration step's predicted reduction, relative
         self._probed = False  # whether this restoration's model was probed at the weight's floor (see probe)
@@ -475,6 +476,15 @@ class _Solve:
             else:
                 refinements += 1
             reference = self.reference(reference.x, reference.w, reference.cost)
+            if self.settings.second_order and self._accepted is not None:
+                # The same point on a finer flow or with more points between the nodes: the last multipliers'
+                # curvature holds there too (without it the first step is first-order at the trust weight's
+                # floor: the car on a refined grid had seven rejections in a row after its substeps were raised,
+                # twelve after points were added between its nodes).  Where the rows moved, theirs are left out.
+                accepted = self._accepted
+                if _row_count(accepted.rows_multipliers) != _row_count(reference.rows):
+                    accepted = replace(accepted, rows_multipliers=np.zeros(_row_count(reference.rows)))
+                reference.curvature = self.curvature(reference, accepted)
 
     # -- the reference and its merit ---------------------------------------------------------
 
@@ -606,6 +616,7 @@ class _Solve:
                 self._kkt = kkt
                 if not self.restoring and candidate.dynamics_multipliers is not None:  # physical: λ̂ / x_scale
                     self._costates = candidate.dynamics_multipliers / self.problem.x_scale
+                    self._accepted = candidate
                 # Multipliers that jump by an order of magnitude come from a step far from where they mean
                 # anything: a curvature built from them would feed the next jump; take a first-order step.
                 jump = (self._last_multiplier is not None and candidate.multiplier
@@ -1064,6 +1075,13 @@ class _Solve:
 
 def _vector(values: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.3g}" for v in values) + "]"
+
+
+def _row_count(rows: Any) -> int:
+    """The number of elastic rows of ``rows`` (ElasticRows, or their multipliers), 0 for None."""
+    if rows is None:
+        return 0
+    return int(np.size(rows)) if isinstance(rows, np.ndarray) else int(rows.value.size)
 
 
 def _scaled_max(problem: Problem, defect: np.ndarray) -> float:

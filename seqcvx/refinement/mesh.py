@@ -4,8 +4,10 @@ merging would change the trajectory by far less than the tolerance asks.
 Where the control is smooth an interval's estimate grows as the cube of its length, ``e_k = c_k L_k³``, and the
 mesh's estimate is their sum.  The fewest intervals whose sum meets ``SAFETY * tol`` have lengths
 ``ℓ ∝ c^(-1/3)`` (the error equidistributed under that model): interval k is cut into
-``p_k = ceil(e_k^(1/3) / λ)`` equal parts, ``λ = sqrt(SAFETY * tol / Σ_j e_j^(1/3))``, at most :data:`MAX_PARTS`
-in one refinement (an interval whose estimate is not finite gets them all).  Where the model does not hold (a
+``p_k = e_k^(1/3) / λ`` equal parts, ``λ = sqrt(SAFETY * tol / Σ_j e_j^(1/3))``, at most :data:`MAX_PARTS`
+in one refinement (an interval whose estimate is not finite gets them all), rounded to whole parts with the
+remainders carried from one interval to the next (so 2.3 parts wanted everywhere give 2, 2, 3, 2, ... and not 3
+each).  Where the model does not hold (a
 switch inside an interval, whose estimate falls only as its length) the next mesh's estimate says so and the
 interval is cut again.  Two neighbours that are not cut are merged into one when the state at the end of the pair,
 simulated over the pair under their length-weighted mean control, moves by less than :data:`MERGE_FRACTION` of the
@@ -27,7 +29,7 @@ __all__ = ["next_grid", "MAX_PARTS", "MERGE_FRACTION", "SAFETY"]
 #: The most parts one interval is cut into in one refinement.
 MAX_PARTS = 16
 #: The fraction of the tolerance the next mesh is sized for (below 1: a mesh that just misses costs a solve).
-SAFETY = 0.5
+SAFETY = 0.7
 #: Two neighbours are merged when that moves the pair's end state by less than this fraction of their share.
 MERGE_FRACTION = 0.1
 
@@ -61,10 +63,13 @@ def next_grid(model: FlowModel, x: np.ndarray, w: np.ndarray, errors: np.ndarray
     share = tolerance / N
     finite = np.isfinite(errors)
     scale = math.sqrt(SAFETY * tolerance / max(float(np.sum(np.cbrt(errors[finite]))), np.finfo(float).tiny))
-    parts = np.full(N, MAX_PARTS)
-    parts[finite] = np.clip(np.ceil(np.cbrt(errors[finite]) / scale), 1, MAX_PARTS).astype(int)
+    wanted = np.full(N, float(MAX_PARTS))  # the parts each interval should have, not rounded
+    wanted[finite] = np.clip(np.cbrt(errors[finite]) / scale, 1.0, MAX_PARTS)
     if np.sum(errors) <= tolerance:
-        parts[:] = 1
+        wanted[:] = 1.0
+    # Rounded with the remainders carried along (error diffusion): on average the parts wanted, not their ceiling.
+    rounded = np.round(np.cumsum(wanted))
+    parts = np.maximum(np.diff(np.concatenate([[0.0], rounded])), 1.0).astype(int)
     cut = parts > 1
     keep = np.ones(N + 1, dtype=bool)  # which of the current nodes stay
     if merge and N >= 4:

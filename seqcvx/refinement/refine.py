@@ -3,7 +3,9 @@ estimate is below a tolerance.
 
 Each mesh is solved by :func:`~seqcvx.solve` (verified by its re-simulation as always), from the previous mesh's
 solution carried onto the new grid in normalised time (:func:`~seqcvx.sweeps.sweep.warm_start_guess`; from the cold
-guess again if that solve fails).  Its estimate is the sum over the intervals of
+guess again if that solve fails), with at least the Runge-Kutta substeps that solve ended with (a default
+``substeps`` is raised by :func:`~seqcvx.solve` where the re-simulation finds the flow too coarse: the long
+intervals a refinement leaves on smooth arcs need more).  Its estimate is the sum over the intervals of
 :class:`~seqcvx.transcription.interval_error.IntervalErrors` (the control's representation and the flow's
 integration), by default ``.cost`` over ``max(|J|, 1)``: the estimated error of the optimal cost, relative
 (absolute for a cost below 1); with ``measure="state"`` (or where the back-end gives no costates) ``.total``, in
@@ -196,6 +198,8 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
     previous: Result | None = None
     while True:
         current = build(grid)
+        if previous is not None and not current.substeps_given and previous.problem.substeps > current.substeps:
+            current = current.with_substeps(previous.problem.substeps)  # as the last mesh's solve raised them
         result, warm = _solved(current, previous, initial_guess if previous is None else None, solve_options)
         errors = result.interval_errors()
         used = measure if errors.cost is not None else "state"
