@@ -3,9 +3,9 @@ estimate is below a tolerance.
 
 Each mesh is solved by :func:`~seqcvx.solve` (verified by its re-simulation as always), from the previous mesh's
 solution carried onto the new grid in normalised time (:func:`~seqcvx.sweeps.sweep.warm_start_guess`; from the cold
-guess again if that solve fails), with at least the Runge-Kutta substeps that solve ended with (a default
-``substeps`` is raised by :func:`~seqcvx.solve` where the re-simulation finds the flow too coarse: the long
-intervals a refinement leaves on smooth arcs need more).  Its estimate is the sum over the intervals of
+guess again if that solve fails); where that solve raised a default ``substeps`` (the re-simulation found the flow
+too coarse: the long intervals a refinement leaves on smooth arcs need more), the next mesh keeps its Runge-Kutta
+step on the longest interval.  Its estimate is the sum over the intervals of
 :class:`~seqcvx.transcription.interval_error.IntervalErrors` (the control's representation and the flow's
 integration), by default ``.cost`` over ``max(|J|, 1)``: the estimated error of the optimal cost, relative
 (absolute for a cost below 1); with ``measure="state"`` (or where the back-end gives no costates) ``.total``, in
@@ -196,10 +196,10 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
     started = time.perf_counter()
     meshes: list[Mesh] = []
     previous: Result | None = None
+    solved_substeps = 0  # the substeps the last mesh was given (its solve may have raised them)
     while True:
-        current = build(grid)
-        if previous is not None and not current.substeps_given and previous.problem.substeps > current.substeps:
-            current = current.with_substeps(previous.problem.substeps)  # as the last mesh's solve raised them
+        current = _with_raised_substeps(build(grid), previous, solved_substeps)
+        solved_substeps = current.substeps
         result, warm = _solved(current, previous, initial_guess if previous is None else None, solve_options)
         errors = result.interval_errors()
         used = measure if errors.cost is not None else "state"
@@ -227,6 +227,16 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
             return Refinement(result=result, errors=errors, meshes=meshes, converged=converged, message=message,
                               tolerance=float(tolerance), total_time=time.perf_counter() - started)
         previous, grid = result, new
+
+
+def _with_raised_substeps(problem: Problem, previous: Result | None, given: int) -> Problem:
+    """``problem``, or a copy with more substeps where the previous mesh's solve raised its own: as many as keep
+    the Runge-Kutta step that solve ended with on the longest interval."""
+    if previous is None or problem.substeps_given or previous.problem.substeps <= given:
+        return problem
+    step = float(np.max(np.diff(previous.problem.grid))) / previous.problem.substeps
+    needed = 2 * math.ceil(float(np.max(np.diff(problem.grid))) / step / 2)
+    return problem.with_substeps(needed) if needed > problem.substeps else problem
 
 
 def _count(N: Any) -> int:
