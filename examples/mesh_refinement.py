@@ -12,6 +12,9 @@ relative error of the optimal cost) against the problem's continuous optimum, kn
   interval); ``least_time_moving``: from a speed of 0.3, whose switch lies at no simple fraction of the horizon,
   ``2 v_m - v_0`` with ``v_m = sqrt(1 + v_0² / 2)`` (from N = 16);
 - ``bryson_denham``: 4 / (9 l) = 4 (from N = 10);
+- ``elastica``: Euler's elastica, a unit length from the origin clamped horizontal to (0.7, 0.3) clamped
+  horizontal, least bending energy ∫ κ²/2 ds; its optimum the least of the extremals ``solve_bvp`` finds on the
+  necessary conditions from 15 starting shapes (from N = 10);
 - ``hyper_sensitive``: ``x' = -x³ + u`` over 50 s, its optimum from the Hamiltonian boundary-value problem by
   scipy's ``solve_bvp`` (tolerance 1e-10) integrated by ``quad`` (from N = 20);
 - ``car``: the electric car with ``between_nodes=True`` (the current limit held between the nodes too), against
@@ -46,6 +49,7 @@ from seqcvx.models.double_integrator import min_time_double_integrator  # noqa: 
 
 HYPER_T = 50.0
 START_SPEED = 0.3
+ELASTICA_END = (0.7, 0.3, 0.0)
 
 
 def bryson_denham(grid: np.ndarray) -> seqcvx.Problem:
@@ -74,6 +78,36 @@ def least_time_moving(grid: np.ndarray) -> seqcvx.Problem:
     return seqcvx.Problem(lambda x, u: np.stack([x[:, 1], u[:, 0]], axis=1), [0.0, START_SPEED], n_u=1,
                           horizon=(0.5, 4.0), grid=grid, u_bounds=([-1.0], [1.0]), objective=lambda X, U, T: T,
                           constraints=lambda X, U, T: [X[-1] == np.array([1.0, 0.0])], name="least time, moving")
+
+
+def elastica(grid: np.ndarray) -> seqcvx.Problem:
+    """Euler's elastica: ``(x, y, θ)' = (cos θ, sin θ, κ)`` over the unit arc length, least ∫ κ²/2 (exact under the
+    hold), clamped horizontal at both ends."""
+    lengths = np.diff(grid)
+    return seqcvx.Problem(lambda x, u: np.stack([np.cos(x[:, 2]), np.sin(x[:, 2]), u[:, 0]], axis=1),
+                          [0.0, 0.0, 0.0], n_u=1, horizon=1.0, grid=grid,
+                          objective=lambda X, U: 0.5 * cp.sum(cp.multiply(lengths, cp.square(U[:, 0]))),
+                          constraints=lambda X, U: [X[-1] == np.array(ELASTICA_END)], name="elastica")
+
+
+def elastica_optimum() -> float:
+    """The least bending energy among the extremals of ``θ'' = λ_x sin θ - λ_y cos θ`` (the necessary conditions,
+    ``κ = -λ_θ``) that ``solve_bvp`` reaches from ``θ = A sin(πs) + B sin(2πs)`` over a small set of A, B."""
+    def rhs(s: np.ndarray, y: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return np.vstack([np.cos(y[2]), np.sin(y[2]), -y[3], p[0] * np.sin(y[2]) - p[1] * np.cos(y[2])])
+
+    def ends(a: np.ndarray, b: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return np.array([a[0], a[1], a[2], *(b[:3] - np.array(ELASTICA_END))])
+
+    s, energies = np.linspace(0.0, 1.0, 201), []
+    for A in (0.5, 1.0, 1.5):
+        for B in (-1.0, -0.5, 0.0, 0.5, 1.0):
+            start = np.vstack([0.7 * s, 0.3 * s, A * np.sin(np.pi * s) + B * np.sin(2 * np.pi * s), 0 * s])
+            solution = solve_bvp(rhs, ends, s, start, p=[0.0, 0.0], tol=1e-10, max_nodes=200_000)
+            if solution.status == 0:
+                energies.append(quad(lambda t, sol=solution: 0.5 * sol.sol(t)[3] ** 2, 0.0, 1.0, epsabs=1e-13,
+                                     epsrel=1e-13, limit=1000, points=np.linspace(0.0, 1.0, 51))[0])
+    return min(energies)
 
 
 def hyper_sensitive_optimum() -> float:
@@ -145,6 +179,7 @@ def cases() -> dict[str, tuple[Callable[[np.ndarray], seqcvx.Problem], int, Call
         "least_time_moving": (least_time_moving, 16, lambda: 2.0 * moving_peak - START_SPEED,
                               "2 v_m - v_0, v_m = sqrt(1 + v_0²/2)"),
         "bryson_denham": (bryson_denham, 10, lambda: 4.0, "4 / (9 l)"),
+        "elastica": (elastica, 10, elastica_optimum, "the least extremal of solve_bvp on the necessary conditions"),
         "hyper_sensitive": (hyper_sensitive, 20, hyper_sensitive_optimum, "solve_bvp on the necessary conditions"),
         "car": (on_grid(lambda N: seqcvx.electric_car(N, between_nodes=True)), 20, car_reference,
                 "seqcvx at N = 20 000 (the issue's reference)"),

@@ -156,3 +156,15 @@ def test_a_build_function_must_return_a_problem_on_its_grid():
         seqcvx.refine(lambda grid: _bryson_denham(np.linspace(0.0, 1.0, 5)), 1e-6, N=10)
     with pytest.raises(ProblemDefinitionError, match="a seqcvx.Problem or a function"):
         seqcvx.refine("car", 1e-6)
+
+
+def test_euler_elastica_reaches_its_least_extremal_and_its_extrema_are_estimated():
+    optimum = mesh_refinement.elastica_optimum()
+    assert optimum == pytest.approx(10.0296558782, rel=1e-9)  # every start's extremal of that energy agrees
+    coarse = seqcvx.solve(mesh_refinement.elastica(np.linspace(0.0, 1.0, 11)))
+    turning = np.flatnonzero(np.diff(np.sign(np.diff(coarse.u[:, 0]))) != 0) + 1  # where the curvature turns
+    assert turning.size >= 1
+    assert np.all(coarse.interval_errors().cost[turning] > 1e-4)  # not read as 0, as a minmod slope would
+    refinement = seqcvx.refine(mesh_refinement.elastica, 1e-5, N=10)
+    error = (refinement.result.cost - optimum) / optimum
+    assert refinement.converged and 0.0 < error <= 1e-5

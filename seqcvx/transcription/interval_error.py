@@ -7,14 +7,17 @@ interval in scaled state units (``|δx_j| / x_scale_j``, the largest over the st
 ``control``
     The control's representation.  Where the continuous optimal control varies inside an interval, a constant
     stands for it.  The variation is read off the neighbouring intervals: a linear reconstruction through the
-    interval's own value at its middle, its slope the smaller of the one-sided differences to the neighbours and 0
-    where they differ in sign (the *minmod* limiter of finite-volume schemes), clipped into the control bounds.  So
-    a smooth control is reconstructed to second order, a control constant on an arc (at a bound, or on a bang arc)
-    not at all, and a switch that lies on a node (one side flat) not at all either, while a switch inside an
-    interval (an intermediate value between two others) is.  The estimate is the state the interval ends in under
-    the reconstruction, minus the state it ends in under the constant, both by the transcription's flow from the
-    same start: for a smooth control about ``|A B u'| dt³ / 12``; at a switch inside the interval about
-    ``|B Δu| dt``.
+    interval's own value at its middle, its slope the one-sided difference quotient to a neighbour of the smaller
+    magnitude (where the two agree in sign, the *minmod* limiter of finite-volume schemes), clipped into the
+    control bounds.  So a smooth control is reconstructed to second order, a control constant on an arc (at a
+    bound, or on a bang arc) not at all, and a switch that lies on a node (one side flat) not at all either, while
+    a switch inside an interval (an intermediate value between two others) is; at an extremum of the control
+    (the differences of opposite signs, where minmod would read 0) the smaller slope, about ``u'' dt / 2``, keeps
+    the estimate of the order of the interval's actual error, which there falls as ``dt⁵`` (Euler's elastica
+    refined from 10 intervals left its extrema uncut while the rest was cut sixteenfold).  The estimate is the
+    state the interval ends in under the reconstruction, minus the state it ends in under the constant, both by
+    the transcription's flow from the same start: for a smooth control about ``|A B u'| dt³ / 12``; at a switch
+    inside the interval about ``|B Δu| dt``.
 ``flow``
     The integration: the transcription's Runge-Kutta 4 flow of each interval against DOP853 with as many steps.
 
@@ -172,17 +175,16 @@ def flow_setting(problem: Problem, x: Any, u: Any, *, final_time: float | None =
 
 
 def _limited_slopes(u: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """The minmod-limited slopes (N, n_u) of ZOH controls ``u`` (N, n_u) on intervals of ``lengths`` (N,): the
-    smaller one-sided difference quotient between neighbouring middles, 0 where the two differ in sign; the end
-    intervals take their one inner difference."""
+    """The limited slopes (N, n_u) of ZOH controls ``u`` (N, n_u) on intervals of ``lengths`` (N,): of the two
+    one-sided difference quotients between neighbouring middles, the one of smaller magnitude; the end intervals
+    take their one inner difference."""
     if u.shape[0] < 2:
         return np.zeros_like(u)
     gaps = 0.5 * (lengths[1:] + lengths[:-1])[:, None]
     quotient = np.diff(u, axis=0) / gaps  # (N - 1, n_u): between intervals k and k + 1
     before = np.vstack([quotient[:1], quotient])
     after = np.vstack([quotient, quotient[-1:]])
-    same = np.sign(before) == np.sign(after)
-    return np.where(same, np.sign(before) * np.minimum(np.abs(before), np.abs(after)), 0.0)
+    return np.where(np.abs(before) <= np.abs(after), before, after)
 
 
 def _largest(change: np.ndarray, scale: np.ndarray) -> np.ndarray:
