@@ -197,11 +197,38 @@ def test_a_saved_result_keeps_its_grid(tmp_path):
     assert result_to_dict(result)["problem"]["grid"] == GRID.tolist()
 
 
-def test_phases_must_share_their_grid():
-    first = _effort_problem(GRID)
-    second = _effort_problem(np.linspace(0.0, 1.0, GRID.size))
-    with pytest.raises(ProblemDefinitionError, match="another grid than phase 0"):
-        seqcvx.Phases([first, second])
+def test_phases_on_grids_of_their_own_are_the_single_problem_on_the_joined_grid():
+    # Two phases of the double integrator, each 1 s: the first on 6 uniform intervals, the second on the random grid
+    # (24 intervals), the states continuous.  The same discrete problem is one phase on the joined grid of 30
+    # intervals, whose exact ZOH program (cvxpy, Clarabel) gives the reference.
+    first_grid, second_grid = np.linspace(0.0, 1.0, 7), GRID
+    first = seqcvx.Problem(_double_integrator, [0.0, 0.0], n_u=1, horizon=1.0, grid=first_grid, name="first",
+                           objective=lambda X, U: cp.sum(cp.multiply(np.diff(first_grid), cp.square(U[:, 0]))))
+    second = seqcvx.Problem(_double_integrator, [None, None], n_u=1, horizon=1.0, grid=second_grid, name="second",
+                            objective=lambda X, U: cp.sum(cp.multiply(np.diff(second_grid), cp.square(U[:, 0]))),
+                            constraints=lambda X, U: [X[-1] == np.array([2.0, 0.0])])
+    phases = seqcvx.Phases([first, second])
+    assert phases.problem.N == 24 and phases.problem.n_u == 4  # two controls, two stretches
+    result = seqcvx.solve(phases)
+    joined = np.concatenate([0.5 * first_grid, 0.5 + 0.5 * second_grid[1:]])
+    h = 2.0 * np.diff(joined)
+    X, U = cp.Variable((h.size + 1, 2)), cp.Variable(h.size)
+    program = cp.Problem(cp.Minimize(cp.sum(cp.multiply(h, cp.square(U)))), [
+        X[0] == 0.0, X[-1] == np.array([2.0, 0.0]),
+        X[1:, 0] == X[:-1, 0] + cp.multiply(h, X[:-1, 1]) + cp.multiply(0.5 * h**2, U),
+        X[1:, 1] == X[:-1, 1] + cp.multiply(h, U)])
+    program.solve(solver=cp.CLARABEL)
+    assert result.success and result.cost == pytest.approx(program.value, rel=1e-8)
+    views = result.phases
+    assert [view.x.shape for view in views] == [(7, 2), (25, 2)] and [view.u.shape for view in views] == [(6, 1),
+                                                                                                         (24, 1)]
+    np.testing.assert_allclose(views[0].t, first_grid, atol=1e-15)
+    np.testing.assert_allclose(views[1].t, 1.0 + second_grid, atol=1e-15)
+    u = np.concatenate([views[0].u[:, 0], views[1].u[:, 0]])
+    assert np.sqrt(np.sum(h * (u - U.value) ** 2)) < 1e-6  # (weighed by the lengths: one interval is 6 ms)
+    assert result.iterations <= 12
+    np.testing.assert_allclose(np.vstack([views[0].x, views[1].x[1:]]), X.value, atol=1e-7)
+    assert views[0].t_fine[-1] == pytest.approx(1.0, abs=1e-12) and np.all(np.diff(views[1].t_fine) > 0)
 
 
 @pytest.mark.parametrize("between_nodes", [False, True])
@@ -216,3 +243,19 @@ def test_the_iteration_goes_on_second_order_after_the_flow_is_made_finer(between
     assert result.success and "substeps were raised from 2 to 16" in result.message
     assert sum(not record.accepted for record in result.history) == 0
     assert result.iterations <= (13 if between_nodes else 9)
+
+
+def test_free_durations_on_their_own_numbers_of_intervals_reach_the_least_time():
+    # Full push then full braking over 1 m, each phase a free duration on its own N (8 and 20): the least time is 2 s
+    # (the switch at the junction, on a node of both grids).
+    def double_integrator(N, **options):
+        return seqcvx.Problem(_double_integrator, options.pop("x0", [None, None]), n_u=1, horizon=(0.2, 3.0), N=N,
+                              u_bounds=([-1.0], [1.0]), objective=lambda X, U, T: T, **options)
+
+    push = double_integrator(8, x0=[0.0, 0.0], name="push")
+    brake = double_integrator(20, name="brake", constraints=lambda X, U, T: [X[-1] == np.array([1.0, 0.0])])
+    result = seqcvx.solve(seqcvx.Phases([push, brake]))
+    assert result.success and result.cost == pytest.approx(2.0, rel=1e-8)
+    assert sum(view.duration for view in result.phases) == pytest.approx(2.0, rel=1e-8)
+    assert [view.u.shape[0] for view in result.phases] == [8, 20]
+    assert result.phases[1].x[-1] == pytest.approx([1.0, 0.0], abs=1e-8)

@@ -134,8 +134,10 @@ def test_bad_phases_are_named():
         x0 = settings.pop("x0", [0.0])
         return seqcvx.Problem(lambda x, u: u.copy(), x0, **settings)
 
-    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"phase 1 \('problem'\) has N = 10, phase 0 N = 20"):
-        seqcvx.Phases([phase(), phase(N=10)])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match=r"phase 1 \('problem'\) is time_varying: phases whose "
+                                                         r"dynamics take the time need one grid"):
+        seqcvx.Phases([phase(), seqcvx.Problem(lambda t, x, u: u.copy(), [None], n_u=1, horizon=1.0, N=10,
+                                               time_varying=True, objective=lambda X, U: cp.sum_squares(U))])
     with pytest.raises(seqcvx.ProblemDefinitionError, match=r"'links' must give one link per junction, 1, got 2"):
         seqcvx.Phases([phase(), phase()], [None, None])
     with pytest.raises(seqcvx.ProblemDefinitionError, match=r"phase 0 has 1 states and phase 1 2"):

@@ -941,7 +941,7 @@ class _Solve:
         if exact_hessians_apply(model, reference.rows, points):
             exact = exact_lagrangian_curvature(model, reference.x, reference.w, lam, mu, points)
             if exact is not None:
-                return exact  # (else the dynamics are not twice differentiable there, a norm at 0: differences)
+                return _unpinned(exact, problem)  # (else not twice differentiable there, a norm at 0: differences)
 
         def gradients(xs: np.ndarray, ws: np.ndarray) -> np.ndarray:
             linears = discretize_many(model, xs, ws, derivatives=self.settings.derivatives, inner=points.inner)
@@ -949,7 +949,7 @@ class _Solve:
                                              lam, mu) for x, w, linear in zip(xs, ws, linears, strict=True)])
 
         base = block_gradients(model, reference.linear, reference.rows, lam, mu)
-        return lagrangian_curvature(model, reference.x, reference.w, base, gradients)
+        return _unpinned(lagrangian_curvature(model, reference.x, reference.w, base, gradients), problem)
 
     # -- between nodes -----------------------------------------------------------------------
 
@@ -1075,6 +1075,16 @@ class _Solve:
 
 def _vector(values: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.3g}" for v in values) + "]"
+
+
+def _unpinned(curvature: Curvature, problem: Problem) -> Curvature:
+    """``curvature`` without the rows and columns of the problem's pinned controls (``Problem.pinned_controls``: a
+    stretch multiplies the dynamics, so its cross terms with the states are large, though it never moves)."""
+    if problem.pinned_controls.size:
+        columns = problem.n_x + problem.pinned_controls
+        curvature.raw[:, columns, :] = 0.0
+        curvature.raw[:, :, columns] = 0.0
+    return curvature
 
 
 def _row_count(rows: Any) -> int:

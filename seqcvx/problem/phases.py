@@ -10,7 +10,15 @@ is tied to the end of the one before by its link: all states continuous by defau
 ``link(x_end, x_start) -> list of cvxpy constraints`` (a jump, a mass dropped).  The re-simulation verifies every
 phase from its own start; :attr:`seqcvx.Result.phases` gives each phase's view in physical time, one after the
 other.  A phase whose dynamics take the time (``time_varying``) sees its physical time, ``t = Σ_{j<i} T_j + τ T_i``.
-In this version the phases share N and take no design parameters or boundary conditions of their own.
+
+**Grids of their own.**  Phases on the same grid (the same N and node fractions) share it.  Otherwise the stacked
+grid is uniform with ``N = max N_i`` intervals and phase ``i`` takes its own ``N_i`` intervals, its fractions
+``s^i``, on the first ``N_i`` of them: its dynamics are dilated further by a *stretch* ``σ_i`` (one more control of
+the stacked problem, pinned by an equality on every interval to ``N (s^i_{k+1} - s^i_k)`` on the phase's intervals
+and to 0 after them, where the phase's states stay at its end and its controls repeat its last one), so each
+stacked interval is exactly one interval of each phase, or none.  Its objective, constraints and links see its own
+``N_i + 1`` nodes and ``N_i`` controls.  Time-varying phases need the shared grid.
+In this version the phases take no design parameters or boundary conditions of their own.
 """
 
 from __future__ import annotations
@@ -38,7 +46,7 @@ class Phases:
         The phases in order, each with its dynamics, ``x0`` (the first phase's start; a later phase's ``x0`` is
         ``None`` where its link sets it, a number where it is fixed besides), grid, duration (``horizon``: fixed, or
         a pair for a free one), bounds, objective (called with the phase's ``X``, ``U`` and, for a free duration,
-        ``T``) and constraints.  They must share ``N``.
+        ``T``) and constraints.  Each may have its own ``N`` and grid (see the module docstring).
     links : sequence of callable or None, optional
         One per junction (``len(phases) - 1``): ``None`` for continuity of every state (the phases on both sides
         then have the same states), or ``link(x_end, x_start) -> list of cvxpy constraints``, linear, on the last
@@ -71,14 +79,12 @@ class Phases:
         if len(links) != len(phases) - 1:
             raise ProblemDefinitionError(f"'links' must give one link per junction, {len(phases) - 1}, got "
                                          f"{len(links)}.")
-        N = phases[0].N
+        shared = _stretches(phases)[1] is None
         for i, phase in enumerate(phases):
             label = f"phase {i} ({phase.name!r})"
-            if phase.N != N:
-                raise ProblemDefinitionError(f"{label} has N = {phase.N}, phase 0 N = {N}: the phases share N.")
-            if not np.array_equal(phase.grid, phases[0].grid):
-                raise ProblemDefinitionError(f"{label} has another grid than phase 0: the phases share their node "
-                                             "fractions ('grid').")
+            if phase.time_varying and not shared:
+                raise ProblemDefinitionError(f"{label} is time_varying: phases whose dynamics take the time need one "
+                                             "grid for all (the same N and node fractions).")
             for what, present in (("design parameters (n_p)", phase.n_p), ("boundary_constraints", phase.n_h),
                                   ("jacobians", phase.jacobians),
                                   ("path_jacobians", phase.path_jacobians)):
@@ -117,6 +123,10 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
     fixed = np.array([np.nan if f else float(phase.horizon) for f, phase in zip(free, phases, strict=True)])
     states = [slice(int(a), int(b)) for a, b in zip(x_at[:-1], x_at[1:], strict=True)]
     controls = [slice(int(a), int(b)) for a, b in zip(u_at[:-1], u_at[1:], strict=True)]
+    N, stretches = _stretches(phases)
+    stretched = stretches is not None
+    stretch_at = int(u_at[-1])  # the stretch controls, one per phase, after every phase's own
+    ends = [phase.N if stretched else N for phase in phases]  # each phase's last node in the stacked grid
 
     def durations(p: Any, i: int) -> Any:
         return p[:, duration_index[i]] if free[i] else fixed[i]
@@ -142,6 +152,8 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
         for i, phase in enumerate(phases):
             T = durations(p[0], i) if p else fixed[i]
             rate = own(i, phase, phase.dynamics, tau, x, u, p)
+            if stretched:
+                rate = rate * u[:, stretch_at + i][:, None]
             parts.append(rate * (T[:, None] if free[i] else T))
         return np.concatenate(parts, axis=1)
 
@@ -153,7 +165,7 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
                               axis=1)
 
     def arguments(i: int, X: Any, U: Any, P: Any) -> tuple[Any, ...]:
-        return (X[:, states[i]], U[:, controls[i]]) + ((P[duration_index[i]],) if free[i] else ())
+        return (X[: ends[i] + 1, states[i]], U[: ends[i], controls[i]]) + ((P[duration_index[i]],) if free[i] else ())
 
     def objective(X: Any, U: Any, *P: Any) -> Any:
         return sum(phase.objective(*arguments(i, X, U, P[0] if P else None)) for i, phase in enumerate(phases))
@@ -164,8 +176,12 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
             if phase.constraints is not None:
                 found.extend(phase.constraints(*arguments(i, X, U, P[0] if P else None)))
         for i, link in enumerate(links):
-            end, start = X[-1, states[i]], X[0, states[i + 1]]
+            end, start = X[ends[i], states[i]], X[0, states[i + 1]]
             found.extend([start == end] if link is None else list(link(end, start)))
+        if stretched:  # each stretch pinned; after its own intervals a phase repeats its last control
+            for i, phase in enumerate(phases):
+                found.append(U[:, stretch_at + i] == stretches[i])
+                found.extend(U[k, controls[i]] == U[phase.N - 1, controls[i]] for k in range(phase.N, N))
         return found
 
     def joined(values: Sequence[Any]) -> np.ndarray:
@@ -179,12 +195,14 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
     labels = _labels(phases)
     x0 = [None if phase.free_start[j] else float(phase.x0[j]) for phase in phases for j in range(phase.n_x)]
     n_p = int(sum(free))
+    widest = [] if not stretched else [float(np.max(stretch)) for stretch in stretches]
     stacked = Problem(
-        dynamics, x0, n_u=int(u_at[-1]), horizon=1.0, N=phases[0].N, grid=phases[0].grid,
+        dynamics, x0, n_u=stretch_at + len(widest), horizon=1.0, N=N, grid=None if stretched else phases[0].grid,
         objective=objective, constraints=constraints,
         x_bounds=(joined([ph.x_bounds[0] for ph in phases]), joined([ph.x_bounds[1] for ph in phases])),
-        u_bounds=(joined([ph.u_bounds[0] for ph in phases]), joined([ph.u_bounds[1] for ph in phases])),
-        x_scale=joined([ph.x_scale for ph in phases]), u_scale=joined([ph.u_scale for ph in phases]),
+        u_bounds=(joined([ph.u_bounds[0] for ph in phases] + [np.zeros(len(widest))]),
+                  joined([ph.u_bounds[1] for ph in phases] + [widest])),
+        x_scale=joined([ph.x_scale for ph in phases]), u_scale=joined([ph.u_scale for ph in phases] + [widest]),
         substeps=max(phase.substeps for phase in phases),
         path_constraints=path if with_paths else None,
         path_names=[f"{labels[i]}.{n}" for i in with_paths for n in phases[i].path_names] if with_paths else None,
@@ -195,10 +213,11 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
         if n_p else None,
         p_scale=joined([ph.final_time_scale for ph, f in zip(phases, free, strict=True) if f]) if n_p else None,
         state_names=[f"{labels[i]}.{n}" for i, ph in enumerate(phases) for n in ph.state_names],
-        control_names=[f"{labels[i]}.{n}" for i, ph in enumerate(phases) for n in ph.control_names],
+        control_names=[f"{labels[i]}.{n}" for i, ph in enumerate(phases) for n in ph.control_names]
+        + [f"{labels[i]}.stretch" for i in range(len(widest))],
         parameter_names=[f"{labels[i]}.T" for i, f in enumerate(free) if f],
         state_units=[u for ph in phases for u in ph.state_units],
-        control_units=[u for ph in phases for u in ph.control_units],
+        control_units=[u for ph in phases for u in ph.control_units] + [""] * len(widest),
         parameter_units=["s"] * n_p, name=name,
         boundary_constraints=boundary if junctions else None, time_varying=timed)
     stacked.scales_given = tuple(any(phase.scales_given[k] for phase in phases) for k in range(3))
@@ -207,4 +226,19 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
     stacked.phase_controls = u_at
     stacked.phase_durations = fixed
     stacked.phase_duration_index = np.where(free, duration_index, -1)
+    stacked.phase_intervals = np.array(ends)
+    # each phase's node fractions on the stacked nodes (1 after its own end)
+    stacked.phase_fractions = np.stack([np.concatenate([phase.grid, np.ones(N - phase.N)]) if stretched
+                                        else stacked.grid for phase in phases])
+    stacked.phase_stretches = None if not stretched else np.stack(stretches)
+    stacked.pinned_controls = np.arange(stretch_at, stretch_at + len(widest))
     return stacked
+
+
+def _stretches(phases: tuple[Problem, ...]) -> tuple[int, list[np.ndarray] | None]:
+    """The stacked N and, for phases on grids of their own, each phase's stretch on every stacked interval
+    (``N Δs^i_k`` on its own intervals, 0 after them); None when they share one grid."""
+    if all(phase.N == phases[0].N and np.array_equal(phase.grid, phases[0].grid) for phase in phases):
+        return phases[0].N, None
+    N = max(phase.N for phase in phases)
+    return N, [np.concatenate([N * np.diff(phase.grid), np.zeros(N - phase.N)]) for phase in phases]

@@ -181,6 +181,9 @@ class Problem:
         The node fractions of the horizon in use (``k / N`` on the uniform grid).
     uniform_grid : bool
         Whether the grid is uniform (no ``grid`` given, or one uniform to 1e-15).
+    pinned_controls : ndarray of int
+        Controls the constraints pin to given values on every interval, whose curvature the second-order model
+        leaves out (the stretches of phases on grids of their own, :mod:`seqcvx.problem.phases`); none by default.
     n_g : int
         Number of path constraints (0 without them).
     free_start : ndarray of bool, shape (n_x,)
@@ -289,6 +292,7 @@ class Problem:
         fractions, self.N = parse_grid(grid, N)
         self.uniform_grid = fractions is None
         self.grid = np.linspace(0.0, 1.0, self.N + 1) if fractions is None else fractions
+        self.pinned_controls = np.zeros(0, dtype=int)
         self.n_p = count(n_p, "n_p", 0)
         low, high, self.free_final_time = parse_horizon(horizon)
         self.final_time_bounds = (low, high)

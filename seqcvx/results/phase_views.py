@@ -20,11 +20,11 @@ class PhaseView:
         The phase's label (the prefix of its names in the stacked problem).
     start, duration : float
         When the phase begins and how long it lasts [s].
-    t : ndarray, shape (N + 1,)
-        Its node times [s], from ``start`` to ``start + duration``.
-    x : ndarray, shape (N + 1, n_x)
+    t : ndarray, shape (N_i + 1,)
+        Its node times [s], from ``start`` to ``start + duration`` (its own N_i intervals).
+    x : ndarray, shape (N_i + 1, n_x)
         Its states at the nodes.
-    u : ndarray, shape (N, n_u)
+    u : ndarray, shape (N_i, n_u)
         Its controls.
     t_fine : ndarray, shape (M,)
         The re-simulation's fine grid in physical time [s].
@@ -71,13 +71,22 @@ def phase_views(result: Any) -> list[PhaseView]:
     fixed, index = np.asarray(problem.phase_durations), np.asarray(problem.phase_duration_index)
     views, start = [], 0.0
     tau, tau_fine = np.asarray(result.t), np.asarray(result.simulation.t_fine)
+    N = tau.size - 1
+    # (a result saved before phases had grids of their own: they shared the stacked one)
+    intervals = np.asarray(getattr(problem, "phase_intervals", np.full(len(names), N)))
+    fractions = getattr(problem, "phase_fractions", None)
     for i, name in enumerate(names):
         duration = float(result.parameters[index[i]]) if index[i] >= 0 else float(fixed[i])
         x_part, u_part = slice(int(states[i]), int(states[i + 1])), slice(int(controls[i]), int(controls[i + 1]))
         prefix = f"{name}."
+        own = tau if fractions is None else np.asarray(fractions[i])  # its fractions on the stacked nodes
+        end = int(intervals[i])
+        fine = tau_fine <= tau[end] * (1.0 + 1e-12)
         views.append(PhaseView(
-            name=str(name), start=start, duration=duration, t=start + tau * duration, x=result.x[:, x_part],
-            u=result.u[:, u_part], t_fine=start + tau_fine * duration, x_fine=result.simulation.x_fine[:, x_part],
+            name=str(name), start=start, duration=duration, t=start + own[: end + 1] * duration,
+            x=result.x[: end + 1, x_part], u=result.u[:end, u_part],
+            t_fine=start + np.interp(tau_fine[fine], tau, own) * duration,
+            x_fine=result.simulation.x_fine[fine, x_part],
             state_names=tuple(n.removeprefix(prefix) for n in problem.state_names[x_part]),
             control_names=tuple(n.removeprefix(prefix) for n in problem.control_names[u_part]),
             state_units=tuple(problem.state_units[x_part]), control_units=tuple(problem.control_units[u_part])))

@@ -262,7 +262,8 @@ def simulate(
     ----------
     problem : Problem or Phases
         Supplies the dynamics, ``x0``, the grid, the scales and the state bounds (phases: their stacked problem,
-        ``u`` of shape (N, Σ n_u), the free durations its ``parameters``).
+        ``u`` of shape (N, Σ n_u), then the stretches of phases on grids of their own, the free durations its
+        ``parameters``).
     u : array_like, shape (N, n_u)
         Controls, ``u[k]`` held on ``[t_k, t_{k+1})``.
     x_nodes : ndarray, shape (N + 1, n_x), optional
