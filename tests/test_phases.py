@@ -272,3 +272,46 @@ def test_a_sweep_over_phases_warm_starts_from_the_stacked_neighbour():
     assert table.rows[1].warm_start_from == 0 and table.rows[1].start == "warm"
     assert table.rows[1].cost == pytest.approx(_least_effort(1.0), rel=1e-9)
     assert [view.name for view in table.rows[2].result.phases] == ["heavy", "light"]
+
+
+def test_a_phases_analytic_jacobians_make_the_stacked_ones():
+    # The dropped-mass cart (the test above) with the heavy phase's Jacobians and a keep-below path constraint
+    # given analytically on the light one: the same optimum as by complex step, and the stacked Jacobians agree with
+    # complex step of the stacked dynamics.
+    def cart(x, u):
+        return np.stack([x[:, 1], u[:, 0] / x[:, 2], 0 * x[:, 2]], axis=1)
+
+    def cart_jacobians(x, u):
+        K = x.shape[0]
+        A, B = np.zeros((K, 3, 3)), np.zeros((K, 3, 1))
+        A[:, 0, 1] = 1.0
+        A[:, 1, 2] = -u[:, 0] / x[:, 2] ** 2
+        B[:, 1, 0] = 1.0 / x[:, 2]
+        return A, B
+
+    def slow(x, u):
+        return (x[:, 1] - 1.2)[:, None]
+
+    def slow_jacobians(x, u):
+        G_x = np.zeros((x.shape[0], 1, 3))
+        G_x[:, 0, 1] = 1.0
+        return G_x, np.zeros((x.shape[0], 1, 1))
+
+    def build(analytic):
+        effort = lambda X, U: cp.sum_squares(U) / 20  # noqa: E731
+        heavy = seqcvx.Problem(cart, [0.0, 0.0, 2.0], n_u=1, horizon=1.0, N=20, objective=effort, name="heavy",
+                               jacobians=cart_jacobians if analytic else None)
+        light = seqcvx.Problem(cart, [None, None, None], n_u=1, horizon=(0.5, 2.0), N=30, name="light",
+                               objective=lambda X, U, T: cp.sum_squares(U) / 30 + T,
+                               x_bounds=([-np.inf, -np.inf, 0.5], [np.inf, np.inf, 3.0]),
+                               constraints=lambda X, U, T: [X[-1, :2] == np.array([2.0, 0.0])],
+                               path_constraints=slow, path_jacobians=slow_jacobians if analytic else None)
+        return seqcvx.Phases([heavy, light], [lambda end, start: [start[:2] == end[:2], start[2] == end[2] - 1.0]])
+
+    analytic, by_complex_step = build(True), build(False)
+    assert analytic.problem.jacobians is not None and by_complex_step.problem.jacobians is None
+    report = seqcvx.check_derivatives(analytic.problem)
+    assert report.ok, report
+    a, b = seqcvx.solve(analytic), seqcvx.solve(by_complex_step)
+    assert a.success and b.success and a.cost == pytest.approx(b.cost, rel=1e-9)
+    assert np.max(a.phases[1].x[:, 1]) <= 1.2 + 1e-7

@@ -18,7 +18,9 @@ the stacked problem, pinned by an equality on every interval to ``N (s^i_{k+1} -
 and to 0 after them, where the phase's states stay at its end and its controls repeat its last one), so each
 stacked interval is exactly one interval of each phase, or none.  Its objective, constraints and links see its own
 ``N_i + 1`` nodes and ``N_i`` controls.  Time-varying phases need the shared grid.
-In this version the phases take no design parameters or boundary conditions of their own.
+A phase's analytic ``jacobians`` and ``path_jacobians`` make the stacked problem's, block by block (the phases
+without them differentiated by complex step).  In this version the phases take no design parameters or boundary
+conditions of their own.
 """
 
 from __future__ import annotations
@@ -80,14 +82,16 @@ class Phases:
             raise ProblemDefinitionError(f"'links' must give one link per junction, {len(phases) - 1}, got "
                                          f"{len(links)}.")
         shared = _stretches(phases)[1] is None
+        if any(phase.time_varying for phase in phases) and any(
+                phase.jacobians is not None or phase.path_jacobians is not None for phase in phases):
+            raise ProblemDefinitionError("analytic jacobians or path_jacobians in phases beside a time_varying one are "
+                                         "not supported yet: leave them out (complex step, or CasADi's engine).")
         for i, phase in enumerate(phases):
             label = f"phase {i} ({phase.name!r})"
             if phase.time_varying and not shared:
                 raise ProblemDefinitionError(f"{label} is time_varying: phases whose dynamics take the time need one "
                                              "grid for all (the same N and node fractions).")
-            for what, present in (("design parameters (n_p)", phase.n_p), ("boundary_constraints", phase.n_h),
-                                  ("jacobians", phase.jacobians),
-                                  ("path_jacobians", phase.path_jacobians)):
+            for what, present in (("design parameters (n_p)", phase.n_p), ("boundary_constraints", phase.n_h)):
                 if present:
                     raise ProblemDefinitionError(f"{label} has {what}: not supported in a phase yet.")
         for i, link in enumerate(links):
@@ -121,6 +125,7 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
     free = [phase.free_final_time for phase in phases]
     duration_index = np.cumsum(free) - 1  # the parameter of each free duration
     fixed = np.array([np.nan if f else float(phase.horizon) for f, phase in zip(free, phases, strict=True)])
+    n_p = int(sum(free))
     states = [slice(int(a), int(b)) for a, b in zip(x_at[:-1], x_at[1:], strict=True)]
     controls = [slice(int(a), int(b)) for a, b in zip(u_at[:-1], u_at[1:], strict=True)]
     N, stretches = _stretches(phases)
@@ -153,11 +158,42 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
             T = durations(p[0], i) if p else fixed[i]
             rate = own(i, phase, phase.dynamics, tau, x, u, p)
             if stretched:
-                rate = rate * u[:, stretch_at + i][:, None]
+                rate = rate * stretch(u, i)[:, None]
             parts.append(rate * (T[:, None] if free[i] else T))
         return np.concatenate(parts, axis=1)
 
+    def stretch(u: np.ndarray, i: int) -> Any:
+        return u[:, stretch_at + i] if stretched else 1.0
+
+    def jacobians(x: np.ndarray, u: np.ndarray, *p: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Block by block: each phase's own (``jacobians``, or complex step of its dynamics), dilated."""
+        K, n = x.shape[0], int(x_at[-1])
+        A, B = np.zeros((K, n, n)), np.zeros((K, n, u.shape[1]))
+        C = np.zeros((K, n, n_p))
+        for i, phase in enumerate(phases):
+            rate, A_i, B_i = phase.f_and_jac(x[:, states[i]], u[:, controls[i]], checked=False)
+            T = durations(p[0], i) if p else fixed[i]
+            factor = np.broadcast_to(T * stretch(u, i), (K,))[:, None, None]
+            A[:, states[i], states[i]] = factor * A_i
+            B[:, states[i], controls[i]] = factor * B_i
+            if stretched:
+                B[:, states[i], stretch_at + i] = np.broadcast_to(T, (K,))[:, None] * rate
+            if free[i]:
+                C[:, states[i], duration_index[i]] = np.broadcast_to(stretch(u, i), (K,))[:, None] * rate
+        return (A, B, C) if n_p else (A, B)
+
     with_paths = [i for i, phase in enumerate(phases) if phase.n_g]
+    g_at = np.cumsum([0] + [phases[i].n_g for i in with_paths])
+
+    def path_jacobians(x: np.ndarray, u: np.ndarray, *p: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Block by block: each phase's own (``path_jacobians``, or complex step); the durations do not enter."""
+        K = x.shape[0]
+        G_x, G_u = np.zeros((K, int(g_at[-1]), x.shape[1])), np.zeros((K, int(g_at[-1]), u.shape[1]))
+        for row, i in enumerate(with_paths):
+            rows = slice(int(g_at[row]), int(g_at[row + 1]))
+            G_x[:, rows, states[i]], G_u[:, rows, controls[i]] = phases[i].path_jac(
+                x[:, states[i]], u[:, controls[i]], checked=False)
+        return (G_x, G_u, np.zeros((K, int(g_at[-1]), n_p))) if n_p else (G_x, G_u)
 
     def path(*arguments: np.ndarray) -> np.ndarray:
         tau, x, u, p = split(arguments)
@@ -194,11 +230,12 @@ def _stacked(phases: tuple[Problem, ...], links: tuple[Link | None, ...],
 
     labels = _labels(phases)
     x0 = [None if phase.free_start[j] else float(phase.x0[j]) for phase in phases for j in range(phase.n_x)]
-    n_p = int(sum(free))
     widest = [] if not stretched else [float(np.max(stretch)) for stretch in stretches]
     stacked = Problem(
         dynamics, x0, n_u=stretch_at + len(widest), horizon=1.0, N=N, grid=None if stretched else phases[0].grid,
         objective=objective, constraints=constraints,
+        jacobians=jacobians if any(phase.jacobians is not None for phase in phases) else None,
+        path_jacobians=path_jacobians if any(phases[i].path_jacobians is not None for i in with_paths) else None,
         x_bounds=(joined([ph.x_bounds[0] for ph in phases]), joined([ph.x_bounds[1] for ph in phases])),
         u_bounds=(joined([ph.u_bounds[0] for ph in phases] + [np.zeros(len(widest))]),
                   joined([ph.u_bounds[1] for ph in phases] + [widest])),
