@@ -212,3 +212,27 @@ def test_a_cone_problem_refuses_a_qp_only_solver_naming_those_that_work(capsys, 
                      f"['soc'] cones; use solver='clarabel' (the solvers that take them: "
                      f"{seqcvx.backends.available_solvers(['soc'])}).")
     assert main(["solve", str(path), "--solver", "clarabel", "-q"]) == 0
+
+
+def test_refine_solves_on_meshes_until_the_tolerance(capsys, tmp_path):
+    path = tmp_path / "refined.json"
+    assert main(["solve", "min_time_double_integrator", "--set", "N=15", "--refine", "1e-6", "-q",
+                 "--json", str(path)]) == 0
+    out = capsys.readouterr().out
+    meshes = re.findall(r"^mesh (\d+): N = (\d+), cost (\S+), estimate (\S+), (\d+) iterations, CONVERGED$", out,
+                        re.MULTILINE)
+    assert [(number, N) for number, N, *_ in meshes] == [("1", "15"), ("2", "24")]
+    assert float(meshes[0][2]) > 2.004 and float(meshes[-1][2]) == pytest.approx(minimum_time(), rel=1e-9)
+    assert "refinement: the estimate" in out and "is below the tolerance 1e-06 on mesh 2 (N = 24)" in out
+    data = json.loads(path.read_text())
+    assert data["inputs"]["refine"] == 1e-6 and data["problem"]["N"] == 24 and len(data["problem"]["grid"]) == 25
+    assert _cost(out) == pytest.approx(2.0, rel=1e-9)
+
+
+def test_refine_that_stops_short_exits_1(capsys):
+    assert main(["solve", "min_time_double_integrator", "--set", "N=15", "--refine", "1e-6", "-q",
+                 "--max-iterations", "3"]) == 1
+    captured = capsys.readouterr()
+    assert "mesh 1: N = 15" in captured.out and "MAX_ITERATIONS" in captured.err
+    assert _usage_error(capsys, ["solve", "min_time_double_integrator", "--refine", "-1"]).endswith(
+        "argument --refine: must be a finite positive number, got '-1'")

@@ -2,16 +2,20 @@
 with the solver and output options of ``seqcvx car``; print the iteration log and the summary.
 
 TARGET's forms are those of :func:`seqcvx.cli.loading.find_function`; ``--set NAME=VALUE`` gives the function
-a keyword argument.  A file that cannot be loaded, a function that cannot be called with the values set or
-that returns no problem, and a problem the library rejects are usage errors (exit status 2).
+a keyword argument; ``--refine TOL`` solves it on meshes refined until the cost is within TOL of the continuous
+optimum (:func:`seqcvx.refine`: a line per mesh, then the last mesh's summary and files).  A file that cannot
+be loaded, a function that cannot be called with the values set or that returns no problem, and a problem the
+library rejects are usage errors (exit status 2).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 
+from ..refinement.refine import refine
 from .loading import LoadError, build_problem, find_function, parse_settings
-from .options import add_output_options, add_solver_options
+from .options import add_output_options, add_solver_options, positive_float
 from .running import (
     check_plot_path,
     exit_status,
@@ -20,7 +24,7 @@ from .running import (
     solve_problem,
     write_outputs,
 )
-from .summary import result_details, result_summary
+from .summary import VERIFY_TOL, result_details, result_summary
 
 __all__ = ["configure", "run"]
 
@@ -49,6 +53,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", dest="settings",
                         help="a keyword argument of the function, repeatable: the value is read as a Python "
                              "literal (50, 0.5, (1, 2), True), else kept as text; e.g. --set N=50")
+    parser.add_argument("--refine", type=positive_float, metavar="TOL",
+                        help="refine the mesh until the estimated relative error of the cost is below TOL "
+                             "(seqcvx.refine; the objective must not depend on the grid: a state or T)")
     add_solver_options(parser)
     add_output_options(parser, verbose="add every state's re-simulation error and bound violation, and the time "
                                        "outside the convex solver, to the summary")
@@ -77,8 +84,23 @@ def run(args: argparse.Namespace) -> int:
     except LoadError as exc:
         args.parser.error(str(exc))
     check_plot_path(args, problem.state_names)
-    result = solve_problem(args, problem)
-    print_summary(args, result_summary(result), result_details(result))
     inputs = {"command": "solve", "target": args.target, "set": args.settings, "solver": args.solver,
               "max_iterations": args.max_iterations}
-    return write_outputs(args, result, inputs) or exit_status(result)
+    if args.refine is None:
+        result = solve_problem(args, problem)
+        print_summary(args, result_summary(result), result_details(result))
+        return write_outputs(args, result, inputs) or exit_status(result)
+    with rejected_input(args):
+        refinement = refine(problem, args.refine, solver=args.solver, max_iterations=args.max_iterations,
+                            verify_tol=VERIFY_TOL)
+    for number, mesh in enumerate(refinement.meshes, 1):
+        print(f"mesh {number}: N = {mesh.N}, cost {mesh.cost:.10g}, estimate {mesh.estimate:.3g}, "
+              f"{mesh.iterations} iterations, {mesh.status.name}")
+    print(f"refinement: {refinement.message}\n")
+    result = refinement.result
+    print_summary(args, result_summary(result), result_details(result))
+    status = write_outputs(args, result, inputs | {"refine": args.refine}) or exit_status(result)
+    if status == 0 and not refinement.converged:
+        print(f"seqcvx: the refinement did not converge: {refinement.message}", file=sys.stderr)
+        return 1
+    return status
