@@ -168,3 +168,10 @@ def test_euler_elastica_reaches_its_least_extremal_and_its_extrema_are_estimated
     refinement = seqcvx.refine(mesh_refinement.elastica, 1e-5, N=10)
     error = (refinement.result.cost - optimum) / optimum
     assert refinement.converged and 0.0 < error <= 1e-5
+
+
+def test_a_problem_whose_objective_depends_on_the_grid_is_refused():
+    problem = seqcvx.double_integrator(10)  # (T / N) sum a_k²: the N of its own grid
+    with pytest.raises(ProblemDefinitionError, match=r"depends on the grid: at the solution on 10 intervals it is "
+                                                     r"12\.12\d+, at the same trajectory on the next mesh's"):
+        seqcvx.refine(problem, 1e-6)

@@ -21,6 +21,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import cvxpy as cp
 import numpy as np
 
 from ..errors import NonFiniteError, ProblemDefinitionError
@@ -32,7 +33,7 @@ from ..transcription.interval_error import IntervalErrors, flow_setting
 from .mesh import next_grid
 
 __all__ = ["refine", "Refinement", "Mesh", "MEASURES", "DEFAULT_START", "DEFAULT_MAX_MESHES",
-           "DEFAULT_MAX_INTERVALS"]
+           "DEFAULT_MAX_INTERVALS", "GRID_DEPENDENCE"]
 
 #: What a refinement's tolerance bounds (see the module docstring).
 MEASURES = ("cost", "state")
@@ -43,6 +44,9 @@ DEFAULT_START = 20
 DEFAULT_MAX_MESHES = 12
 #: The most intervals a mesh may have.
 DEFAULT_MAX_INTERVALS = 20000
+#: How far (relative, absolute below 1) a Problem's objective may move when the same trajectory is carried onto the
+#: next grid before it counts as depending on the grid (see :func:`refine`).
+GRID_DEPENDENCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -143,8 +147,10 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
     ----------
     problem : Problem or callable
         A Problem whose objective and constraints do not depend on the grid (integral costs written as states),
-        solved on other grids by :meth:`~seqcvx.Problem.with_grid`; or ``build(grid) -> Problem`` taking the
-        node fractions, shape (M + 1,), for a problem whose objective sums over the intervals' lengths.
+        solved on other grids by :meth:`~seqcvx.Problem.with_grid` (checked: an objective that moves by more than
+        :data:`GRID_DEPENDENCE` when the same trajectory is carried onto the next grid is an error); or
+        ``build(grid) -> Problem`` taking the node fractions, shape (M + 1,), for a problem whose objective sums
+        over the intervals' lengths.
     tolerance : float
         The tolerance on the mesh's estimate, > 0: with ``measure="cost"`` the optimal cost's estimated error
         over ``max(|J|, 1)``; with ``"state"`` the sum of the intervals' state errors (scaled state units; see
@@ -173,8 +179,8 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
     Raises
     ------
     ProblemDefinitionError
-        For a tolerance that is not a positive number, counts below 1, or a build function that does not
-        return a Problem on the grid it was given.
+        For a tolerance that is not a positive number, counts below 1, a build function that does not
+        return a Problem on the grid it was given, or a Problem whose objective depends on the grid.
     """
     if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not (
             math.isfinite(tolerance) and tolerance > 0):
@@ -187,6 +193,7 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
     if "initial_guess" in solve_options:
         raise ProblemDefinitionError("pass 'initial_guess' to refine itself (it is the first mesh's).")
     build = _builder(problem)
+    moved = isinstance(problem, Problem)  # solved on other grids by with_grid: its objective must not change
     if N is not None:
         grid = np.linspace(0.0, 1.0, _count(N) + 1)
     elif isinstance(problem, Problem):
@@ -199,6 +206,8 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
     solved_substeps = 0  # the substeps the last mesh was given (its solve may have raised them)
     while True:
         current = _with_raised_substeps(build(grid), previous, solved_substeps)
+        if moved and previous is not None:
+            _check_grid_independent(current, previous)
         solved_substeps = current.substeps
         result, warm = _solved(current, previous, initial_guess if previous is None else None, solve_options)
         errors = result.interval_errors()
@@ -237,6 +246,34 @@ def _with_raised_substeps(problem: Problem, previous: Result | None, given: int)
     step = float(np.max(np.diff(previous.problem.grid))) / previous.problem.substeps
     needed = 2 * math.ceil(float(np.max(np.diff(problem.grid))) / step / 2)
     return problem.with_substeps(needed) if needed > problem.substeps else problem
+
+
+def _check_grid_independent(problem: Problem, previous: Result) -> None:
+    """Raise if ``problem``'s objective, at the previous mesh's solution carried onto its grid, differs from that
+    solution's cost by more than :data:`GRID_DEPENDENCE` (relative, absolute below 1): an objective that sums over
+    the intervals with lengths or counts of the first grid would otherwise be minimised wrongly, silently."""
+    guess = warm_start_guess(previous, problem)
+    if guess is None:
+        return
+    X, U = cp.Variable(guess["x"].shape), cp.Variable(guess["u"].shape)
+    X.value, U.value = guess["x"], guess["u"]
+    arguments: list[Any] = [X, U]
+    if problem.free_final_time:
+        T = cp.Variable()
+        T.value = guess["final_time"]
+        arguments.append(T)
+    if problem.n_p:
+        P = cp.Variable(problem.n_p)
+        P.value = guess["parameters"]
+        arguments.append(P)
+    value = problem.objective(*arguments)
+    value = float(value.value if isinstance(value, cp.Expression) else value)
+    if abs(value - previous.cost) > GRID_DEPENDENCE * max(abs(float(previous.cost)), 1.0):
+        raise ProblemDefinitionError(
+            f"the objective of {problem.name!r} depends on the grid: at the solution on {previous.problem.N} "
+            f"intervals it is {float(previous.cost):.10g}, at the same trajectory on the next mesh's "
+            f"{problem.N} intervals {value:.10g}. Pass refine a build(grid) -> Problem whose objective sums with "
+            "the grid's interval lengths (numpy.diff(grid) times the horizon), or write the integral as a state.")
 
 
 def _count(N: Any) -> int:
