@@ -213,10 +213,10 @@ def main(argv: list[str] | None = None) -> int:
         N_uniform, uniform_error, uniform_time = first_uniform(uniform(build), start, optimum, args.tolerance)
         print(f"  uniform: N = {N_uniform} first within {args.tolerance:g} (error {uniform_error:+.2e}, "
               f"{uniform_time:.2f} s)")
-        rows.append((name, refinement.meshes[-1].N, len(refinement.meshes), error, elapsed, N_uniform,
+        rows.append((name, refinement.result.problem.N, len(refinement.meshes), error, elapsed, N_uniform,
                      uniform_time, met))
     print(f"\ntolerance {args.tolerance:g} (relative cost error, absolute below 1)\n")
-    print("| problem | refined N | meshes | error | all meshes [s] | uniform N | uniform solve [s] | N ratio | "
+    print("| problem | refined N | meshes solved | error | all meshes [s] | uniform N | uniform solve [s] | N ratio | "
           "met |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---|")
     for name, N, meshes, error, elapsed, N_uniform, uniform_time, met in rows:

@@ -221,11 +221,11 @@ def test_refine_solves_on_meshes_until_the_tolerance(capsys, tmp_path):
     out = capsys.readouterr().out
     meshes = re.findall(r"^mesh (\d+): N = (\d+), cost (\S+), estimate (\S+), (\d+) iterations, CONVERGED$", out,
                         re.MULTILINE)
-    assert [(number, N) for number, N, *_ in meshes] == [("1", "15"), ("2", "24")]
-    assert float(meshes[0][2]) > 2.004 and float(meshes[-1][2]) == pytest.approx(minimum_time(), rel=1e-9)
-    assert "refinement: the estimate" in out and "is below the tolerance 1e-06 on mesh 2 (N = 24)" in out
+    assert [(number, N) for number, N, *_ in meshes][:3] == [("1", "15"), ("2", "24"), ("3", "12")]
+    assert float(meshes[0][2]) > 2.004 and float(meshes[1][2]) == pytest.approx(minimum_time(), rel=1e-9)
+    assert "refinement: the estimate" in out and "is below the tolerance 1e-06 on mesh 2 (N = 24); coarsened" in out
     data = json.loads(path.read_text())
-    assert data["inputs"]["refine"] == 1e-6 and data["problem"]["N"] == 24 and len(data["problem"]["grid"]) == 25
+    assert data["inputs"]["refine"] == 1e-6 and data["problem"]["N"] == 4 and len(data["problem"]["grid"]) == 5
     assert _cost(out) == pytest.approx(2.0, rel=1e-9)
 
 

@@ -40,11 +40,15 @@ def test_a_switch_inside_an_interval_is_found_and_put_on_a_node():
     errors = result.interval_errors()
     assert int(np.argmax(errors.total)) == 7 and errors.control[7] > 100 * np.delete(errors.control, 7).max()
     refinement = seqcvx.refine(min_time_double_integrator(15), 1e-6)
-    assert refinement.converged and len(refinement.meshes) == 2
+    assert refinement.converged and [mesh.N for mesh in refinement.meshes][:2] == [15, 24]
     final = refinement.result
     assert final.success and final.final_time == pytest.approx(2.0, rel=1e-9)
     assert np.min(np.abs(final.t - 1.0)) < 1e-9  # a node at the switch
-    assert final.problem.N < 30 and refinement.estimate <= 1e-6
+    assert refinement.estimate <= 1e-6
+    # then the bang arcs merged away: four intervals, two of them around the switch (a uniform grid needs 16)
+    coarsened = [mesh for mesh in refinement.meshes if mesh.coarsened]
+    assert [mesh.N for mesh in coarsened] == [12, 6, 4, 2] and final.problem.N == 4
+    assert coarsened[-1].estimate > 1e-6 and "a coarser mesh of 2 intervals did not meet it" in refinement.message
 
 
 def test_the_brachistochrone_reaches_the_cycloid_to_the_tolerance():

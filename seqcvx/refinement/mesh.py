@@ -11,8 +11,10 @@ each).  Where the model does not hold (a
 switch inside an interval, whose estimate falls only as its length) the next mesh's estimate says so and the
 interval is cut again.  Two neighbours that are not cut are merged into one when the state at the end of the pair,
 simulated over the pair under their length-weighted mean control, moves by less than :data:`MERGE_FRACTION` of the
-tolerance's share per interval: so a control constant on an arc (at a bound, or a bang arc) loses its nodes there,
-and a switch on a node, where the two controls differ, keeps its node.
+tolerance's share per interval (its movement weighed by the costates when the errors measure the cost): so a
+control constant on an arc (at a bound, or a bang arc) loses its nodes there, and a switch on a node, where the two
+controls differ, keeps its node.  Once the tolerance is met the same grid with nothing to cut coarsens the mesh
+(:func:`seqcvx.refine`).
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ MERGE_FRACTION = 0.1
 
 
 def next_grid(model: FlowModel, x: np.ndarray, w: np.ndarray, errors: np.ndarray, tolerance: float,
-              *, merge: bool = True) -> np.ndarray:
+              *, merge: bool = True, weights: np.ndarray | None = None) -> np.ndarray:
     """The node fractions of the next mesh.
 
     Parameters
@@ -52,6 +54,10 @@ def next_grid(model: FlowModel, x: np.ndarray, w: np.ndarray, errors: np.ndarray
         The tolerance on the sum of the estimates.
     merge : bool
         Also merge neighbours (see the module docstring).
+    weights : ndarray, shape (N, n_x), optional
+        What a change of the state at node k + 1 costs per unit, row k (the costates over the cost's scale, for
+        errors that measure the cost): a pair's movement is then ``Σ_j |weights_j δx_j|`` in the errors' units;
+        by default the largest ``|δx_j| / x_scale_j`` (errors in scaled state units).
 
     Returns
     -------
@@ -73,7 +79,7 @@ def next_grid(model: FlowModel, x: np.ndarray, w: np.ndarray, errors: np.ndarray
     cut = parts > 1
     keep = np.ones(N + 1, dtype=bool)  # which of the current nodes stay
     if merge and N >= 4:
-        keep[1:-1] = ~_mergeable(model, x, w, cut, share)
+        keep[1:-1] = ~_mergeable(model, x, w, cut, share, weights)
     nodes = [grid[0]]
     for k in range(N):
         if parts[k] > 1:
@@ -85,9 +91,10 @@ def next_grid(model: FlowModel, x: np.ndarray, w: np.ndarray, errors: np.ndarray
     return fractions
 
 
-def _mergeable(model: FlowModel, x: np.ndarray, w: np.ndarray, cut: np.ndarray, share: float) -> np.ndarray:
+def _mergeable(model: FlowModel, x: np.ndarray, w: np.ndarray, cut: np.ndarray, share: float,
+               weights: np.ndarray | None) -> np.ndarray:
     """Which inner nodes (N - 1,) can go: the middle node of a pair (2j, 2j + 1) of uncut intervals whose merging
-    moves the pair's end state by less than ``MERGE_FRACTION * share`` (scaled)."""
+    moves the pair's end state by less than ``MERGE_FRACTION * share`` (in the errors' units: ``weights``)."""
     N = cut.size
     first = np.arange(0, N - 1, 2)
     first = first[~cut[first] & ~cut[first + 1]]
@@ -98,6 +105,9 @@ def _mergeable(model: FlowModel, x: np.ndarray, w: np.ndarray, cut: np.ndarray, 
     mean = (model.lengths[first, None] * w[first] + model.lengths[first + 1, None] * w[first + 1]) / lengths[:, None]
     with np.errstate(all="ignore"):
         end = varying_flow(model, x[first], lambda fraction: mean, lengths)
-        moved = np.max(np.abs(end - x[first + 2]) / model.x_scale, axis=1)
+        change = end - x[first + 2]
+        moved = np.max(np.abs(change) / model.x_scale, axis=1) if weights is None else \
+            np.sum(np.abs(weights[first + 1, : change.shape[1]] * change[:, : weights.shape[1]]), axis=1)
+        moved = np.where(np.isfinite(moved), moved, np.inf)
     drop[first[moved < MERGE_FRACTION * share]] = True  # node first + 1 is inner node index first
     return drop

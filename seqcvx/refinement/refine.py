@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import cvxpy as cp
@@ -44,6 +44,10 @@ DEFAULT_START = 20
 DEFAULT_MAX_MESHES = 12
 #: The most intervals a mesh may have.
 DEFAULT_MAX_INTERVALS = 20000
+#: The most coarsenings once the tolerance is met.
+COARSENINGS = 4
+#: A coarsening is tried only when it removes at least this fraction of the intervals.
+COARSEN_FRACTION = 0.1
 #: How far (relative, absolute below 1) a Problem's objective may move when the same trajectory is carried onto the
 #: next grid before it counts as depending on the grid (see :func:`refine`).
 GRID_DEPENDENCE = 1e-3
@@ -65,6 +69,9 @@ class Mesh:
         The sum of its intervals' error estimates (relative cost, or scaled state units: ``measure``).
     measure : str
         ``"cost"`` or ``"state"``: what ``estimate`` measures.
+    coarsened : bool
+        Whether it was a coarsening once the tolerance was met (neighbours merged, nothing cut); one that missed
+        the tolerance is recorded but not kept.
     iterations : int
         The solve's iterations.
     solve_time : float
@@ -84,6 +91,7 @@ class Mesh:
     status: Status
     warm: bool
     measure: str
+    coarsened: bool
 
 
 @dataclass(frozen=True)
@@ -93,9 +101,12 @@ class Refinement:
     Attributes
     ----------
     result : Result
-        The last mesh's solve (its ``problem`` on the last grid).
+        The last kept mesh's solve (its ``problem`` on its grid): the last that met the tolerance, or the last
+        solved when none did.
     errors : IntervalErrors
-        The last mesh's error estimate per interval.
+        Its error estimate per interval.
+    estimate : float
+        Its estimate (:attr:`Mesh.estimate`).
     meshes : list of Mesh
         Every mesh solved, in order.
     converged : bool
@@ -110,16 +121,13 @@ class Refinement:
 
     result: Result
     errors: IntervalErrors
+    estimate: float
     meshes: list[Mesh]
     converged: bool
     message: str
     tolerance: float
     total_time: float
 
-    @property
-    def estimate(self) -> float:
-        """The last mesh's estimate (:attr:`Mesh.estimate`)."""
-        return self.meshes[-1].estimate
 
     def plot(self, path: Any = None) -> Any:
         """The last grid's node density over time, and each mesh's intervals and estimate.
@@ -209,14 +217,9 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
         if moved and previous is not None:
             _check_grid_independent(current, previous)
         solved_substeps = current.substeps
-        result, warm = _solved(current, previous, initial_guess if previous is None else None, solve_options)
-        errors = result.interval_errors()
-        used = measure if errors.cost is not None else "state"
-        each = errors.cost / max(abs(float(result.cost)), 1.0) if used == "cost" else errors.total
-        estimate = float(np.sum(each))
-        meshes.append(Mesh(N=current.N, grid=current.grid, cost=float(result.cost), estimate=estimate,
-                           iterations=result.iterations, solve_time=result.solve_time, status=result.status,
-                           warm=warm, measure=used))
+        solved = _solved_mesh(current, previous, initial_guess if previous is None else None, measure, solve_options)
+        meshes.append(solved.mesh)
+        result, estimate = solved.result, solved.mesh.estimate
         message, converged = None, False
         if not result.success:
             message = f"mesh {len(meshes)} (N = {current.N}) did not solve: {result.status.name}: {result.message}"
@@ -226,16 +229,72 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
         elif len(meshes) >= max_meshes:
             message = f"max_meshes = {max_meshes} reached with the estimate {estimate:.3g} above {tolerance:.3g}"
         if message is None:
-            model, x, w = flow_setting(result.problem, result.x, result.u, final_time=result.final_time
-                                       if current.free_final_time else None, parameters=result.parameters)
-            new = next_grid(model, x, w, each, tolerance, merge=merge)
+            new = _next_grid(solved, tolerance, merge)
             if new.size - 1 > max_intervals:
                 message = (f"the next mesh would have {new.size - 1} intervals, above max_intervals = "
                            f"{max_intervals} (the estimate {estimate:.3g} is above {tolerance:.3g})")
         if message is not None:
-            return Refinement(result=result, errors=errors, meshes=meshes, converged=converged, message=message,
-                              tolerance=float(tolerance), total_time=time.perf_counter() - started)
+            if converged and merge:
+                solved, message = _coarsened(solved, build, moved, tolerance, measure, solve_options, meshes,
+                                             message)
+            return Refinement(result=solved.result, errors=solved.errors, estimate=solved.mesh.estimate,
+                              meshes=meshes, converged=converged,
+                              message=message, tolerance=float(tolerance), total_time=time.perf_counter() - started)
         previous, grid = result, new
+
+
+@dataclass(frozen=True)
+class _Solved:
+    """A mesh's solve with its error estimate: per interval in the measure's units (``each``) and its record."""
+
+    result: Result
+    errors: IntervalErrors
+    each: np.ndarray
+    mesh: Mesh
+
+
+def _solved_mesh(problem: Problem, previous: Result | None, guess: Any, measure: str,
+                 options: dict[str, Any]) -> _Solved:
+    """Solve ``problem`` (warm from ``previous``, see :func:`_solved`) and estimate its intervals' errors."""
+    result, warm = _solved(problem, previous, guess, options)
+    errors = result.interval_errors()
+    used = measure if errors.cost is not None else "state"
+    each = errors.cost / max(abs(float(result.cost)), 1.0) if used == "cost" else errors.total
+    mesh = Mesh(N=problem.N, grid=problem.grid, cost=float(result.cost), estimate=float(np.sum(each)),
+                iterations=result.iterations, solve_time=result.solve_time, status=result.status, warm=warm,
+                measure=used, coarsened=False)
+    return _Solved(result=result, errors=errors, each=each, mesh=mesh)
+
+
+def _next_grid(solved: _Solved, tolerance: float, merge: bool) -> np.ndarray:
+    """The next mesh's node fractions after ``solved`` (:func:`seqcvx.refinement.mesh.next_grid`)."""
+    result = solved.result
+    model, x, w = flow_setting(result.problem, result.x, result.u, final_time=result.final_time
+                               if result.problem.free_final_time else None, parameters=result.parameters)
+    weights = None if solved.mesh.measure == "state" else result.costates / max(abs(float(result.cost)), 1.0)
+    return next_grid(model, x, w, solved.each, tolerance, merge=merge, weights=weights)
+
+
+def _coarsened(solved: _Solved, build: Callable[[np.ndarray], Problem], moved: bool, tolerance: float,
+               measure: str, options: dict[str, Any], meshes: list[Mesh], message: str) -> tuple[_Solved, str]:
+    """Once the tolerance is met, merge neighbours far below their share (the next grid with nothing to cut) and
+    solve again while that removes at least :data:`COARSEN_FRACTION` of the intervals and the estimate stays below
+    the tolerance (at most :data:`COARSENINGS` times); the last mesh that met it, and the message."""
+    for _ in range(COARSENINGS):
+        grid = _next_grid(solved, tolerance, merge=True)
+        if grid.size - 1 > (1.0 - COARSEN_FRACTION) * solved.result.problem.N:
+            break
+        current = _with_raised_substeps(build(grid), solved.result, solved.result.problem.substeps)
+        if moved:
+            _check_grid_independent(current, solved.result)
+        trial = _solved_mesh(current, solved.result, None, measure, options)
+        meshes.append(replace(trial.mesh, coarsened=True))
+        if not (trial.result.success and trial.mesh.estimate <= tolerance):
+            message += f"; a coarser mesh of {current.N} intervals did not meet it (estimate {trial.mesh.estimate:.3g})"
+            break
+        message += f"; coarsened to {current.N} intervals (estimate {trial.mesh.estimate:.3g})"
+        solved = trial
+    return solved, message
 
 
 def _with_raised_substeps(problem: Problem, previous: Result | None, given: int) -> Problem:
