@@ -259,3 +259,4 @@ def test_free_durations_on_their_own_numbers_of_intervals_reach_the_least_time()
     assert sum(view.duration for view in result.phases) == pytest.approx(2.0, rel=1e-8)
     assert [view.u.shape[0] for view in result.phases] == [8, 20]
     assert result.phases[1].x[-1] == pytest.approx([1.0, 0.0], abs=1e-8)
+

@@ -114,6 +114,7 @@ def interval_errors(problem: Problem, x: Any, u: Any, *, final_time: float | Non
     start = x[:-1]
     constant = flow(model, start, w)[0]
     slope = _limited_slopes(w[:, :n_u], model.lengths)
+    slope[:, model.problem.pinned_controls] = 0.0  # (held by the constraints: the stretches of phases' own grids)
     lower, upper = model.problem.u_bounds
 
     def reconstructed(fraction: float) -> np.ndarray:
