@@ -160,6 +160,8 @@ def test_a_build_function_must_return_a_problem_on_its_grid():
         seqcvx.refine(lambda grid: _bryson_denham(np.linspace(0.0, 1.0, 5)), 1e-6, N=10)
     with pytest.raises(ProblemDefinitionError, match="a seqcvx.Problem or a function"):
         seqcvx.refine("car", 1e-6)
+    with pytest.raises(ProblemDefinitionError, match="Phases are not refined yet"):
+        seqcvx.refine(seqcvx.Phases([seqcvx.electric_car(10)]), 1e-6)
 
 
 def test_euler_elastica_reaches_its_least_extremal_and_its_extrema_are_estimated():

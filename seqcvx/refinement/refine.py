@@ -26,6 +26,7 @@ import numpy as np
 
 from ..errors import NonFiniteError, ProblemDefinitionError
 from ..iteration.solve import solve
+from ..problem.phases import Phases
 from ..problem.problem import Problem
 from ..results.result import Result, Status
 from ..sweeps.sweep import warm_start_guess
@@ -345,6 +346,9 @@ def _builder(problem: Problem | Callable[[np.ndarray], Problem]) -> Callable[[np
     """``grid -> Problem``: the Problem moved onto each grid, or the build function checked on each call."""
     if isinstance(problem, Problem):  # (itself on its own grid: with its own initial guess)
         return lambda grid: problem if np.array_equal(grid, problem.grid) else problem.with_grid(grid)
+    if isinstance(problem, Phases):
+        raise ProblemDefinitionError("seqcvx.Phases are not refined yet: give each phase its own grid (Problem(grid="
+                                     "...)), or refine a phase alone.")
     if not callable(problem):
         raise ProblemDefinitionError(f"'problem' must be a seqcvx.Problem or a function of the grid returning one, "
                                      f"got {problem!r}.")
