@@ -7,14 +7,13 @@ mesh's estimate is their sum.  The fewest intervals whose sum meets ``SAFETY * t
 ``p_k = e_k^(1/3) / λ`` equal parts, ``λ = sqrt(SAFETY * tol / Σ_j e_j^(1/3))``, at most :data:`MAX_PARTS`
 in one refinement (an interval whose estimate is not finite gets them all), rounded to whole parts with the
 remainders carried from one interval to the next (so 2.3 parts wanted everywhere give 2, 2, 3, 2, ... and not 3
-each).  Where the model does not hold (a
-switch inside an interval, whose estimate falls only as its length) the next mesh's estimate says so and the
-interval is cut again.  Two neighbours that are not cut are merged into one when the state at the end of the pair,
-simulated over the pair under their length-weighted mean control, moves by less than :data:`MERGE_FRACTION` of the
-tolerance's share per interval (its movement weighed by the costates when the errors measure the cost): so a
-control constant on an arc (at a bound, or a bang arc) loses its nodes there, and a switch on a node, where the two
-controls differ, keeps its node.  Once the tolerance is met the same grid with nothing to cut coarsens the mesh
-(:func:`seqcvx.refine`).
+each).  Where the model does not hold (a switch inside an interval, whose estimate falls only as its length) the
+next mesh's estimate says so and the interval is cut again.  Two neighbours that are not cut are merged into one
+when the state at the end of the pair, simulated over the pair under their length-weighted mean control, moves by
+less than :data:`MERGE_FRACTION` of the tolerance's share per interval (its movement weighed by the costates when
+the errors measure the cost): so a control constant on an arc (at a bound, or a bang arc) loses its nodes there,
+and a switch on a node, where the two controls differ, keeps its node.  Once the tolerance is met the same grid
+with nothing to cut coarsens the mesh (:func:`seqcvx.refine`).
 """
 
 from __future__ import annotations
@@ -49,7 +48,7 @@ def next_grid(model: FlowModel, x: np.ndarray, w: np.ndarray, errors: np.ndarray
     w : ndarray, shape (N, n_w)
         Its extended controls.
     errors : ndarray, shape (N,)
-        Each interval's error estimate (scaled state units).
+        Each interval's error estimate (relative cost, or scaled state units).
     tolerance : float
         The tolerance on the sum of the estimates.
     merge : bool
