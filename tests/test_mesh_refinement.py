@@ -11,6 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import cvxpy as cp
 import numpy as np
 import pytest
 
@@ -181,3 +182,13 @@ def test_a_problem_whose_objective_depends_on_the_grid_is_refused():
     with pytest.raises(ProblemDefinitionError, match=r"depends on the grid: at the solution on 10 intervals it is "
                                                      r"12\.12\d+, at the same trajectory on the next mesh's"):
         seqcvx.refine(problem, 1e-6)
+
+
+def test_an_objective_built_for_the_first_grids_shapes_is_refused():
+    weights = np.linspace(1.0, 2.0, 11)  # one per node of N = 10
+
+    problem = seqcvx.Problem(lambda x, u: u.copy(), [0.0], n_u=1, horizon=1.0, N=10, u_bounds=([-1.0], [1.0]),
+                             objective=lambda X, U: cp.sum(cp.multiply(weights, cp.square(X[:, 0] - 0.5))))
+    with pytest.raises(ProblemDefinitionError, match=r"depends on the grid: called on the next mesh's \d+ intervals "
+                                                     r"it raised ValueError"):
+        seqcvx.refine(problem, 1e-9)

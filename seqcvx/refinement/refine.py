@@ -326,8 +326,14 @@ def _check_grid_independent(problem: Problem, previous: Result) -> None:
         P = cp.Variable(problem.n_p)
         P.value = guess["parameters"]
         arguments.append(P)
-    value = problem.objective(*arguments)
-    value = float(value.value if isinstance(value, cp.Expression) else value)
+    try:
+        value = problem.objective(*arguments)
+        value = float(value.value if isinstance(value, cp.Expression) else value)
+    except Exception as error:  # noqa: BLE001 - an objective built for the first grid's shapes
+        raise ProblemDefinitionError(
+            f"the objective of {problem.name!r} depends on the grid: called on the next mesh's {problem.N} "
+            f"intervals it raised {type(error).__name__}: {error}. Pass refine a build(grid) -> Problem, or write "
+            "the integral as a state.") from error
     if abs(value - previous.cost) > GRID_DEPENDENCE * max(abs(float(previous.cost)), 1.0):
         raise ProblemDefinitionError(
             f"the objective of {problem.name!r} depends on the grid: at the solution on {previous.problem.N} "
