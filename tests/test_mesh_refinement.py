@@ -161,8 +161,7 @@ def test_a_build_function_must_return_a_problem_on_its_grid():
         seqcvx.refine(lambda grid: _bryson_denham(np.linspace(0.0, 1.0, 5)), 1e-6, N=10)
     with pytest.raises(ProblemDefinitionError, match="a seqcvx.Problem or a function"):
         seqcvx.refine("car", 1e-6)
-    with pytest.raises(ProblemDefinitionError, match="Phases are not refined yet"):
-        seqcvx.refine(seqcvx.Phases([seqcvx.electric_car(10)]), 1e-6)
+
 
 
 def test_euler_elastica_reaches_its_least_extremal_and_its_extrema_are_estimated():
@@ -192,3 +191,22 @@ def test_an_objective_built_for_the_first_grids_shapes_is_refused():
     with pytest.raises(ProblemDefinitionError, match=r"depends on the grid: called on the next mesh's \d+ intervals "
                                                      r"it raised ValueError"):
         seqcvx.refine(problem, 1e-9)
+
+
+def test_phases_on_one_grid_are_refined_together():
+    # Rest to rest over 2 m in two phases of 1 s, the effort a state carried through the junction: the least
+    # ∫ u² is 12 d² / T³ = 6, the one-phase double integrator's.
+    def f(x, u):
+        return np.stack([x[:, 1], u[:, 0], u[:, 0] ** 2], axis=1)
+
+    first = seqcvx.Problem(f, [0.0, 0.0, 0.0], n_u=1, horizon=1.0, N=6, objective=lambda X, U: 0 * X[-1, 2],
+                           name="first")
+    second = seqcvx.Problem(f, [None, None, None], n_u=1, horizon=1.0, N=6, objective=lambda X, U: X[-1, 2],
+                            name="second", constraints=lambda X, U: [X[-1, :2] == np.array([2.0, 0.0])])
+    refinement = seqcvx.refine(seqcvx.Phases([first, second]), 1e-5)
+    assert refinement.converged and len(refinement.meshes) >= 2
+    assert 0.0 < (refinement.result.cost - 6.0) / 6.0 <= 1e-5
+    views = refinement.result.phases
+    assert views[0].x.shape == views[1].x.shape == (refinement.result.problem.N + 1, 3)
+    with pytest.raises(ProblemDefinitionError, match="Phases on one grid for all"):
+        seqcvx.refine(seqcvx.Phases([first, second.with_grid(np.linspace(0.0, 1.0, 9))]), 1e-5)

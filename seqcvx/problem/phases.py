@@ -110,6 +110,22 @@ class Phases:
         self.phases, self.links, self.nonlinear_links, self.name = phases, links, nonlinear, str(name)
         self.problem = _stacked(phases, links, nonlinear, self.name)
 
+    def with_grid(self, grid: Any) -> Phases:
+        """The same phases, every one on the node fractions ``grid`` (:meth:`Problem.with_grid` of each).
+
+        Parameters
+        ----------
+        grid : array_like, shape (M + 1,)
+            Node fractions, ``0 = s_0 < ... < s_M = 1``.
+
+        Returns
+        -------
+        Phases
+            With the same links.
+        """
+        return Phases([phase.with_grid(grid) for phase in self.phases], self.links,
+                      nonlinear_links=self.nonlinear_links, name=self.name)
+
 
 def _labels(phases: tuple[Problem, ...]) -> list[str]:
     """A prefix per phase: its name where the names differ, ``phase<i>`` otherwise."""

@@ -147,19 +147,21 @@ class Refinement:
         return plot_refinement(self, path)
 
 
-def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float, *, N: int | None = None,
+def refine(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases], tolerance: float, *,
+           N: int | None = None,
            measure: str = "cost", max_meshes: int = DEFAULT_MAX_MESHES, max_intervals: int = DEFAULT_MAX_INTERVALS,
            merge: bool = True, initial_guess: Any = None, **solve_options: Any) -> Refinement:
     """Solve ``problem`` on meshes refined until the error estimate is below ``tolerance``.
 
     Parameters
     ----------
-    problem : Problem or callable
+    problem : Problem, Phases or callable
         A Problem whose objective and constraints do not depend on the grid (integral costs written as states),
         solved on other grids by :meth:`~seqcvx.Problem.with_grid` (checked: an objective that moves by more than
-        :data:`GRID_DEPENDENCE` when the same trajectory is carried onto the next grid is an error); or
-        ``build(grid) -> Problem`` taking the node fractions, shape (M + 1,), for a problem whose objective sums
-        over the intervals' lengths.
+        :data:`GRID_DEPENDENCE` when the same trajectory is carried onto the next grid is an error); Phases on one
+        grid for all, every phase moved onto each grid (:meth:`~seqcvx.Phases.with_grid`, checked alike); or
+        ``build(grid) -> Problem`` (or Phases on that grid) taking the node fractions, shape (M + 1,), for a
+        problem whose objective sums over the intervals' lengths.
     tolerance : float
         The tolerance on the mesh's estimate, > 0: with ``measure="cost"`` the optimal cost's estimated error
         over ``max(|J|, 1)``; with ``"state"`` the sum of the intervals' state errors (scaled state units; see
@@ -202,11 +204,11 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
     if "initial_guess" in solve_options:
         raise ProblemDefinitionError("pass 'initial_guess' to refine itself (it is the first mesh's).")
     build = _builder(problem)
-    moved = isinstance(problem, Problem)  # solved on other grids by with_grid: its objective must not change
+    moved = isinstance(problem, (Problem, Phases))  # moved onto other grids by with_grid: its objective must not change
     if N is not None:
         grid = np.linspace(0.0, 1.0, _count(N) + 1)
-    elif isinstance(problem, Problem):
-        grid = problem.grid
+    elif isinstance(problem, (Problem, Phases)):
+        grid = _stacked(problem).grid
     else:
         grid = np.linspace(0.0, 1.0, DEFAULT_START + 1)
     started = time.perf_counter()
@@ -217,16 +219,17 @@ def refine(problem: Problem | Callable[[np.ndarray], Problem], tolerance: float,
         current = _with_raised_substeps(build(grid), previous, solved_substeps)
         if moved and previous is not None:
             _check_grid_independent(current, previous)
-        solved_substeps = current.substeps
+        solved_substeps = _stacked(current).substeps
         solved = _solved_mesh(current, previous, initial_guess if previous is None else None, measure, solve_options)
         meshes.append(solved.mesh)
         result, estimate = solved.result, solved.mesh.estimate
         message, converged = None, False
         if not result.success:
-            message = f"mesh {len(meshes)} (N = {current.N}) did not solve: {result.status.name}: {result.message}"
+            message = (f"mesh {len(meshes)} (N = {_stacked(current).N}) did not solve: {result.status.name}: "
+                       f"{result.message}")
         elif estimate <= tolerance:
             message, converged = (f"the estimate {estimate:.3g} is below the tolerance {tolerance:.3g} on mesh "
-                                  f"{len(meshes)} (N = {current.N})"), True
+                                  f"{len(meshes)} (N = {_stacked(current).N})"), True
         elif len(meshes) >= max_meshes:
             message = f"max_meshes = {max_meshes} reached with the estimate {estimate:.3g} above {tolerance:.3g}"
         if message is None:
@@ -254,10 +257,11 @@ class _Solved:
     mesh: Mesh
 
 
-def _solved_mesh(problem: Problem, previous: Result | None, guess: Any, measure: str,
+def _solved_mesh(problem: Problem | Phases, previous: Result | None, guess: Any, measure: str,
                  options: dict[str, Any]) -> _Solved:
     """Solve ``problem`` (warm from ``previous``, see :func:`_solved`) and estimate its intervals' errors."""
     result, warm = _solved(problem, previous, guess, options)
+    problem = _stacked(problem)
     errors = result.interval_errors()
     used = measure if errors.cost is not None else "state"
     each = errors.cost / max(abs(float(result.cost)), 1.0) if used == "cost" else errors.total
@@ -276,7 +280,7 @@ def _next_grid(solved: _Solved, tolerance: float, merge: bool) -> np.ndarray:
     return next_grid(model, x, w, solved.each, tolerance, merge=merge, weights=weights)
 
 
-def _coarsened(solved: _Solved, build: Callable[[np.ndarray], Problem], moved: bool, tolerance: float,
+def _coarsened(solved: _Solved, build: Callable[[np.ndarray], Problem | Phases], moved: bool, tolerance: float,
                measure: str, options: dict[str, Any], meshes: list[Mesh], message: str) -> tuple[_Solved, str]:
     """Once the tolerance is met, merge neighbours far below their share (the next grid with nothing to cut) and
     solve again while that removes at least :data:`COARSEN_FRACTION` of the intervals and the estimate stays below
@@ -291,27 +295,29 @@ def _coarsened(solved: _Solved, build: Callable[[np.ndarray], Problem], moved: b
         trial = _solved_mesh(current, solved.result, None, measure, options)
         meshes.append(replace(trial.mesh, coarsened=True))
         if not (trial.result.success and trial.mesh.estimate <= tolerance):
-            message += f"; a coarser mesh of {current.N} intervals did not meet it (estimate {trial.mesh.estimate:.3g})"
+            message += (f"; a coarser mesh of {trial.mesh.N} intervals did not meet it (estimate "
+                        f"{trial.mesh.estimate:.3g})")
             break
-        message += f"; coarsened to {current.N} intervals (estimate {trial.mesh.estimate:.3g})"
+        message += f"; coarsened to {trial.mesh.N} intervals (estimate {trial.mesh.estimate:.3g})"
         solved = trial
     return solved, message
 
 
-def _with_raised_substeps(problem: Problem, previous: Result | None, given: int) -> Problem:
+def _with_raised_substeps(problem: Problem | Phases, previous: Result | None, given: int) -> Problem | Phases:
     """``problem``, or a copy with more substeps where the previous mesh's solve raised its own: as many as keep
     the Runge-Kutta step that solve ended with on the longest interval."""
-    if previous is None or problem.substeps_given or previous.problem.substeps <= given:
+    if previous is None or isinstance(problem, Phases) or problem.substeps_given or previous.problem.substeps <= given:
         return problem
     step = float(np.max(np.diff(previous.problem.grid))) / previous.problem.substeps
     needed = 2 * math.ceil(float(np.max(np.diff(problem.grid))) / step / 2)
     return problem.with_substeps(needed) if needed > problem.substeps else problem
 
 
-def _check_grid_independent(problem: Problem, previous: Result) -> None:
+def _check_grid_independent(problem: Problem | Phases, previous: Result) -> None:
     """Raise if ``problem``'s objective, at the previous mesh's solution carried onto its grid, differs from that
     solution's cost by more than :data:`GRID_DEPENDENCE` (relative, absolute below 1): an objective that sums over
     the intervals with lengths or counts of the first grid would otherwise be minimised wrongly, silently."""
+    problem = _stacked(problem)
     guess = warm_start_guess(previous, problem)
     if guess is None:
         return
@@ -348,35 +354,43 @@ def _count(N: Any) -> int:
     return int(N)
 
 
-def _builder(problem: Problem | Callable[[np.ndarray], Problem]) -> Callable[[np.ndarray], Problem]:
-    """``grid -> Problem``: the Problem moved onto each grid, or the build function checked on each call."""
+def _builder(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases],
+             ) -> Callable[[np.ndarray], Problem | Phases]:
+    """``grid -> Problem`` (or Phases): moved onto each grid, or the build function checked on each call."""
     if isinstance(problem, Problem):  # (itself on its own grid: with its own initial guess)
         return lambda grid: problem if np.array_equal(grid, problem.grid) else problem.with_grid(grid)
-    if isinstance(problem, Phases):
-        raise ProblemDefinitionError("seqcvx.Phases are not refined yet: give each phase its own grid (Problem(grid="
-                                     "...)), or refine a phase alone.")
+    if isinstance(problem, Phases):  # on one grid for all (each phase moved onto it)
+        if problem.problem.phase_stretches is not None:
+            raise ProblemDefinitionError("refine takes Phases on one grid for all (the same N and node fractions); "
+                                         "these have grids of their own.")
+        return lambda grid: problem if np.array_equal(grid, problem.problem.grid) else problem.with_grid(grid)
     if not callable(problem):
         raise ProblemDefinitionError(f"'problem' must be a seqcvx.Problem or a function of the grid returning one, "
                                      f"got {problem!r}.")
 
-    def build(grid: np.ndarray) -> Problem:
+    def build(grid: np.ndarray) -> Problem | Phases:
         built = problem(grid)
-        if not isinstance(built, Problem) or built.N != grid.size - 1 or not np.allclose(built.grid, grid,
-                                                                                           rtol=0, atol=1e-15):
+        stacked = _stacked(built) if isinstance(built, (Problem, Phases)) else None
+        if stacked is None or stacked.N != grid.size - 1 or not np.allclose(stacked.grid, grid, rtol=0, atol=1e-15):
             raise ProblemDefinitionError(
-                f"the build function must return a seqcvx.Problem on the grid it is given ({grid.size - 1} "
-                f"intervals, Problem(grid=grid, ...)), got {built!r}.")
+                f"the build function must return a seqcvx.Problem (or Phases) on the grid it is given "
+                f"({grid.size - 1} intervals, Problem(grid=grid, ...)), got {built!r}.")
         return built
 
     return build
 
 
-def _solved(problem: Problem, previous: Result | None, guess: Any,
+def _stacked(problem: Problem | Phases) -> Problem:
+    """The Problem that is solved: ``problem``, or the stacked problem of phases."""
+    return problem.problem if isinstance(problem, Phases) else problem
+
+
+def _solved(problem: Problem | Phases, previous: Result | None, guess: Any,
             options: dict[str, Any]) -> tuple[Result, bool]:
     """The mesh's solve: from the previous mesh's solution carried over, or from the cold guess if that fails (or
     its iterates leave where the dynamics are finite: an error the cold start would raise again, if it is the
     problem's own)."""
-    warm_guess = None if previous is None else warm_start_guess(previous, problem)
+    warm_guess = None if previous is None else warm_start_guess(previous, _stacked(problem))
     if warm_guess is not None:
         try:
             result = solve(problem, initial_guess=warm_guess, **options)
