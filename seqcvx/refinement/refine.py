@@ -129,7 +129,6 @@ class Refinement:
     tolerance: float
     total_time: float
 
-
     def plot(self, path: Any = None) -> Any:
         """The last grid's node density over time, and each mesh's intervals and estimate.
 
@@ -213,14 +212,13 @@ def refine(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases],
         grid = np.linspace(0.0, 1.0, DEFAULT_START + 1)
     started = time.perf_counter()
     meshes: list[Mesh] = []
-    previous: Result | None = None
-    solved_substeps = 0  # the substeps the last mesh was given (its solve may have raised them)
+    previous: _Solved | None = None
     while True:
-        current = _with_raised_substeps(build(grid), previous, solved_substeps)
+        current = _with_raised_substeps(build(grid), previous)
         if moved and previous is not None:
-            _check_grid_independent(current, previous)
-        solved_substeps = _stacked(current).substeps
-        solved = _solved_mesh(current, previous, initial_guess if previous is None else None, measure, solve_options)
+            _check_grid_independent(current, previous.result)
+        solved = _solved_mesh(current, None if previous is None else previous.result,
+                              initial_guess if previous is None else None, measure, solve_options)
         meshes.append(solved.mesh)
         result, estimate = solved.result, solved.mesh.estimate
         message, converged = None, False
@@ -244,31 +242,33 @@ def refine(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases],
             return Refinement(result=solved.result, errors=solved.errors, estimate=solved.mesh.estimate,
                               meshes=meshes, converged=converged,
                               message=message, tolerance=float(tolerance), total_time=time.perf_counter() - started)
-        previous, grid = result, new
+        previous, grid = solved, new
 
 
 @dataclass(frozen=True)
 class _Solved:
-    """A mesh's solve with its error estimate: per interval in the measure's units (``each``) and its record."""
+    """A mesh's solve with its error estimate: per interval in the measure's units (``each``) and its record;
+    ``given`` the Runge-Kutta substeps the mesh was given (its solve may have raised them)."""
 
     result: Result
     errors: IntervalErrors
     each: np.ndarray
     mesh: Mesh
+    given: int
 
 
 def _solved_mesh(problem: Problem | Phases, previous: Result | None, guess: Any, measure: str,
                  options: dict[str, Any]) -> _Solved:
     """Solve ``problem`` (warm from ``previous``, see :func:`_solved`) and estimate its intervals' errors."""
     result, warm = _solved(problem, previous, guess, options)
-    problem = _stacked(problem)
+    given = _stacked(problem)  # (the solve may have raised its substeps: the result's problem has them)
     errors = result.interval_errors()
     used = measure if errors.cost is not None else "state"
     each = errors.cost / max(abs(float(result.cost)), 1.0) if used == "cost" else errors.total
-    mesh = Mesh(N=problem.N, grid=problem.grid, cost=float(result.cost), estimate=float(np.sum(each)),
+    mesh = Mesh(N=given.N, grid=given.grid, cost=float(result.cost), estimate=float(np.sum(each)),
                 iterations=result.iterations, solve_time=result.solve_time, status=result.status, warm=warm,
                 measure=used, coarsened=False)
-    return _Solved(result=result, errors=errors, each=each, mesh=mesh)
+    return _Solved(result=result, errors=errors, each=each, mesh=mesh, given=given.substeps)
 
 
 def _next_grid(solved: _Solved, tolerance: float, merge: bool) -> np.ndarray:
@@ -289,7 +289,7 @@ def _coarsened(solved: _Solved, build: Callable[[np.ndarray], Problem | Phases],
         grid = _next_grid(solved, tolerance, merge=True)
         if grid.size - 1 > (1.0 - COARSEN_FRACTION) * solved.result.problem.N:
             break
-        current = _with_raised_substeps(build(grid), solved.result, solved.result.problem.substeps)
+        current = _with_raised_substeps(build(grid), solved)
         if moved:
             _check_grid_independent(current, solved.result)
         trial = _solved_mesh(current, solved.result, None, measure, options)
@@ -303,12 +303,14 @@ def _coarsened(solved: _Solved, build: Callable[[np.ndarray], Problem | Phases],
     return solved, message
 
 
-def _with_raised_substeps(problem: Problem | Phases, previous: Result | None, given: int) -> Problem | Phases:
+def _with_raised_substeps(problem: Problem | Phases, previous: _Solved | None) -> Problem | Phases:
     """``problem``, or a copy with more substeps where the previous mesh's solve raised its own: as many as keep
     the Runge-Kutta step that solve ended with on the longest interval."""
-    if previous is None or isinstance(problem, Phases) or problem.substeps_given or previous.problem.substeps <= given:
+    if previous is None or isinstance(problem, Phases) or problem.substeps_given \
+            or previous.result.problem.substeps <= previous.given:
         return problem
-    step = float(np.max(np.diff(previous.problem.grid))) / previous.problem.substeps
+    solved = previous.result.problem
+    step = float(np.max(np.diff(solved.grid))) / solved.substeps
     needed = 2 * math.ceil(float(np.max(np.diff(problem.grid))) / step / 2)
     return problem.with_substeps(needed) if needed > problem.substeps else problem
 
