@@ -34,7 +34,7 @@ import numpy as np
 from ..errors import ProblemDefinitionError
 from .problem import Problem
 
-__all__ = ["Phases"]
+__all__ = ["Phases", "stacked_problem"]
 
 Link = Callable[[cp.Expression, cp.Expression], Sequence[cp.Constraint]]
 
@@ -125,6 +125,20 @@ class Phases:
         """
         return Phases([phase.with_grid(grid) for phase in self.phases], self.links,
                       nonlinear_links=self.nonlinear_links, name=self.name)
+
+
+def stacked_problem(problem: Problem | Phases) -> Problem:
+    """The Problem that is solved and simulated: ``problem`` itself, or the stacked problem of phases.
+
+    Parameters
+    ----------
+    problem : Problem or Phases
+
+    Returns
+    -------
+    Problem
+    """
+    return problem.problem if isinstance(problem, Phases) else problem
 
 
 def _labels(phases: tuple[Problem, ...]) -> list[str]:

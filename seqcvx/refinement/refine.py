@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import NonFiniteError, ProblemDefinitionError
 from ..iteration.solve import solve
-from ..problem.phases import Phases
+from ..problem.phases import Phases, stacked_problem
 from ..problem.problem import Problem
 from ..results.result import Result, Status
 from ..sweeps.sweep import warm_start_guess
@@ -207,7 +207,7 @@ def refine(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases],
     if N is not None:
         grid = np.linspace(0.0, 1.0, _count(N) + 1)
     elif isinstance(problem, (Problem, Phases)):
-        grid = _stacked(problem).grid
+        grid = stacked_problem(problem).grid
     else:
         grid = np.linspace(0.0, 1.0, DEFAULT_START + 1)
     started = time.perf_counter()
@@ -223,11 +223,11 @@ def refine(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases],
         result, estimate = solved.result, solved.mesh.estimate
         message, converged = None, False
         if not result.success:
-            message = (f"mesh {len(meshes)} (N = {_stacked(current).N}) did not solve: {result.status.name}: "
+            message = (f"mesh {len(meshes)} (N = {stacked_problem(current).N}) did not solve: {result.status.name}: "
                        f"{result.message}")
         elif estimate <= tolerance:
             message, converged = (f"the estimate {estimate:.3g} is below the tolerance {tolerance:.3g} on mesh "
-                                  f"{len(meshes)} (N = {_stacked(current).N})"), True
+                                  f"{len(meshes)} (N = {stacked_problem(current).N})"), True
         elif len(meshes) >= max_meshes:
             message = f"max_meshes = {max_meshes} reached with the estimate {estimate:.3g} above {tolerance:.3g}"
         if message is None:
@@ -261,7 +261,7 @@ def _solved_mesh(problem: Problem | Phases, previous: Result | None, guess: Any,
                  options: dict[str, Any]) -> _Solved:
     """Solve ``problem`` (warm from ``previous``, see :func:`_solved`) and estimate its intervals' errors."""
     result, warm = _solved(problem, previous, guess, options)
-    given = _stacked(problem)  # (the solve may have raised its substeps: the result's problem has them)
+    given = stacked_problem(problem)  # (the solve may have raised its substeps: the result's problem has them)
     errors = result.interval_errors()
     used = measure if errors.cost is not None else "state"
     each = errors.cost / max(abs(float(result.cost)), 1.0) if used == "cost" else errors.total
@@ -319,7 +319,7 @@ def _check_grid_independent(problem: Problem | Phases, previous: Result) -> None
     """Raise if ``problem``'s objective, at the previous mesh's solution carried onto its grid, differs from that
     solution's cost by more than :data:`GRID_DEPENDENCE` (relative, absolute below 1): an objective that sums over
     the intervals with lengths or counts of the first grid would otherwise be minimised wrongly, silently."""
-    problem = _stacked(problem)
+    problem = stacked_problem(problem)
     guess = warm_start_guess(previous, problem)
     if guess is None:
         return
@@ -372,7 +372,7 @@ def _builder(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases
 
     def build(grid: np.ndarray) -> Problem | Phases:
         built = problem(grid)
-        stacked = _stacked(built) if isinstance(built, (Problem, Phases)) else None
+        stacked = stacked_problem(built) if isinstance(built, (Problem, Phases)) else None
         if stacked is None or stacked.N != grid.size - 1 or not np.allclose(stacked.grid, grid, rtol=0, atol=1e-15):
             raise ProblemDefinitionError(
                 f"the build function must return a seqcvx.Problem (or Phases) on the grid it is given "
@@ -382,17 +382,12 @@ def _builder(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases
     return build
 
 
-def _stacked(problem: Problem | Phases) -> Problem:
-    """The Problem that is solved: ``problem``, or the stacked problem of phases."""
-    return problem.problem if isinstance(problem, Phases) else problem
-
-
 def _solved(problem: Problem | Phases, previous: Result | None, guess: Any,
             options: dict[str, Any]) -> tuple[Result, bool]:
     """The mesh's solve: from the previous mesh's solution carried over, or from the cold guess if that fails (or
     its iterates leave where the dynamics are finite: an error the cold start would raise again, if it is the
     problem's own)."""
-    warm_guess = None if previous is None else warm_start_guess(previous, _stacked(problem))
+    warm_guess = None if previous is None else warm_start_guess(previous, stacked_problem(problem))
     if warm_guess is not None:
         try:
             result = solve(problem, initial_guess=warm_guess, **options)

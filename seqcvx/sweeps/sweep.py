@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..iteration.solve import solve
-from ..problem.phases import Phases
+from ..problem.phases import Phases, stacked_problem
 from ..problem.problem import Problem
 from ..results.result import Result
 from ..transcription.regrid import resampled_controls, resampled_states
@@ -265,7 +265,7 @@ def _solve_run(build: Callable[..., Problem], run: list[_Point], solve_options: 
         seed, start = None, None
         try:
             built = build(**point.values)
-            problem = check_problem(built.problem if isinstance(built, Phases) else built, "build", returned=True)
+            problem = check_problem(stacked_problem(built), "build", returned=True)
             guess = None if neighbour is None else warm_start_guess(neighbour[1], problem)
             if guess is not None:
                 seed = neighbour[0].index

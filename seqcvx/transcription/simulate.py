@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 
 from ..errors import ProblemDefinitionError
 from ..problem.clock import with_clock
-from ..problem.phases import Phases
+from ..problem.phases import Phases, stacked_problem
 from ..problem.problem import Problem
 from .discretize import interval_note
 from .flow_model import FlowModel
@@ -295,8 +295,7 @@ def simulate(
     ProblemDefinitionError
         For controls, parameters, a final time, node states or options that do not fit ``problem``.
     """
-    if isinstance(problem, Phases):  # the phases stacked: controls (N, Σ n_u), their free durations the parameters
-        problem = problem.problem
+    problem = stacked_problem(problem)  # phases: controls (N, Σ n_u), their free durations the parameters
     check_problem(problem)
     if getattr(problem, "time_varying", False):  # the same problem with a clock state, seen without it
         T = check_final_time(problem, final_time)
