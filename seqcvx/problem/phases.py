@@ -133,6 +133,7 @@ def stacked_problem(problem: Problem | Phases) -> Problem:
     Parameters
     ----------
     problem : Problem or Phases
+        A problem, or phases stacked into one (:attr:`Phases.problem`).
 
     Returns
     -------
