@@ -137,9 +137,8 @@ def warm_start_guess(neighbour: Result, problem: Problem) -> dict[str, Any] | No
     another horizon or another number of intervals gives a guess on the point's own grid:
 
     - its node states interpolated linearly at the point's node fractions (``k / N`` on a uniform grid), the
-      first replaced by the point's own ``x0``
-      (the guess must start there); they are not simulated again, which on an unstable vehicle over
-      another horizon would drift far from the neighbour's path;
+      first replaced by the point's own ``x0`` (the guess must start there); they are not simulated again,
+      which on an unstable vehicle over another horizon would drift far from the neighbour's path;
     - its zero-order-hold controls averaged over each of the point's N intervals (the same controls
       when the N are equal), clipped into the point's ``u_bounds``;
     - a free final time: the neighbour's, clipped into the point's ``final_time_bounds`` (a fixed
