@@ -215,10 +215,10 @@ def refine(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases],
     previous: _Solved | None = None
     while True:
         current = _with_raised_substeps(build(grid), previous)
+        carried = None if previous is None else warm_start_guess(previous.result, stacked_problem(current))
         if moved and previous is not None:
-            _check_grid_independent(current, previous.result)
-        solved = _solved_mesh(current, None if previous is None else previous.result,
-                              initial_guess if previous is None else None, measure, solve_options)
+            _check_grid_independent(current, previous.result, carried)
+        solved = _solved_mesh(current, carried, initial_guess if previous is None else None, measure, solve_options)
         meshes.append(solved.mesh)
         result, estimate = solved.result, solved.mesh.estimate
         message, converged = None, False
@@ -257,10 +257,10 @@ class _Solved:
     given: int
 
 
-def _solved_mesh(problem: Problem | Phases, previous: Result | None, guess: Any, measure: str,
+def _solved_mesh(problem: Problem | Phases, carried: dict[str, Any] | None, guess: Any, measure: str,
                  options: dict[str, Any]) -> _Solved:
-    """Solve ``problem`` (warm from ``previous``, see :func:`_solved`) and estimate its intervals' errors."""
-    result, warm = _solved(problem, previous, guess, options)
+    """Solve ``problem`` (warm from ``carried``, see :func:`_solved`) and estimate its intervals' errors."""
+    result, warm = _solved(problem, carried, guess, options)
     given = stacked_problem(problem)  # (the solve may have raised its substeps: the result's problem has them)
     errors = result.interval_errors()
     used = measure if errors.cost is not None else "state"
@@ -290,9 +290,10 @@ def _coarsened(solved: _Solved, build: Callable[[np.ndarray], Problem | Phases],
         if grid.size - 1 > (1.0 - COARSEN_FRACTION) * solved.result.problem.N:
             break
         current = _with_raised_substeps(build(grid), solved)
+        carried = warm_start_guess(solved.result, stacked_problem(current))
         if moved:
-            _check_grid_independent(current, solved.result)
-        trial = _solved_mesh(current, solved.result, None, measure, options)
+            _check_grid_independent(current, solved.result, carried)
+        trial = _solved_mesh(current, carried, None, measure, options)
         meshes.append(replace(trial.mesh, coarsened=True))
         if not (trial.result.success and trial.mesh.estimate <= tolerance):
             message += (f"; a coarser mesh of {trial.mesh.N} intervals did not meet it (estimate "
@@ -315,12 +316,12 @@ def _with_raised_substeps(problem: Problem | Phases, previous: _Solved | None) -
     return problem.with_substeps(needed) if needed > problem.substeps else problem
 
 
-def _check_grid_independent(problem: Problem | Phases, previous: Result) -> None:
-    """Raise if ``problem``'s objective, at the previous mesh's solution carried onto its grid, differs from that
-    solution's cost by more than :data:`GRID_DEPENDENCE` (relative, absolute below 1): an objective that sums over
-    the intervals with lengths or counts of the first grid would otherwise be minimised wrongly, silently."""
+def _check_grid_independent(problem: Problem | Phases, previous: Result, guess: dict[str, Any] | None) -> None:
+    """Raise if ``problem``'s objective, at the previous mesh's solution carried onto its grid (``guess``), differs
+    from that solution's cost by more than :data:`GRID_DEPENDENCE` (relative, absolute below 1): an objective that
+    sums over the intervals with lengths or counts of the first grid would otherwise be minimised wrongly,
+    silently."""
     problem = stacked_problem(problem)
-    guess = warm_start_guess(previous, problem)
     if guess is None:
         return
     X, U = cp.Variable(guess["x"].shape), cp.Variable(guess["u"].shape)
@@ -382,15 +383,14 @@ def _builder(problem: Problem | Phases | Callable[[np.ndarray], Problem | Phases
     return build
 
 
-def _solved(problem: Problem | Phases, previous: Result | None, guess: Any,
+def _solved(problem: Problem | Phases, carried: dict[str, Any] | None, guess: Any,
             options: dict[str, Any]) -> tuple[Result, bool]:
-    """The mesh's solve: from the previous mesh's solution carried over, or from the cold guess if that fails (or
-    its iterates leave where the dynamics are finite: an error the cold start would raise again, if it is the
-    problem's own)."""
-    warm_guess = None if previous is None else warm_start_guess(previous, stacked_problem(problem))
-    if warm_guess is not None:
+    """The mesh's solve: from the previous mesh's solution carried over (``carried``), or from the cold guess if
+    that fails (or its iterates leave where the dynamics are finite: an error the cold start would raise again, if
+    it is the problem's own)."""
+    if carried is not None:
         try:
-            result = solve(problem, initial_guess=warm_guess, **options)
+            result = solve(problem, initial_guess=carried, **options)
         except NonFiniteError:
             result = None
         if result is not None and result.success:
