@@ -133,10 +133,12 @@ def test_the_quadrotor_from_a_guess_below_the_disc_converges_where_ipopt_does_fr
 @pytest.mark.slow  # Goddard's rocket twice: 10 s
 def test_steps_that_beat_their_model_at_the_weights_floor_are_lengthened(monkeypatch):
     """Goddard's singular tail: at the trust weight's floor ρ stays at 1.0-1.7 step after step; lengthening such
-    steps (x2, x4, x8 while the merit falls and the convex constraints hold) reaches the same optimum sooner."""
+    steps (x2, x4, x8 while the merit falls and the convex constraints hold) reaches the same optimum sooner.  (Without
+    the Newton steps on the active set, which end that tail sooner still: tests/test_active_set_newton.py.)"""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
     import references
 
+    monkeypatch.setattr(seqcvx.iteration.solve._Solve, "newton", lambda self, reference, candidate, best: best)
     lengthened = seqcvx.solve(references.make_problem("goddard_rocket", 100))
     monkeypatch.setattr(seqcvx.iteration.solve, "EXTRAPOLATE", ())
     plain = seqcvx.solve(references.make_problem("goddard_rocket", 100))

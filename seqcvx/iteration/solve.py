@@ -575,7 +575,7 @@ class _Solve:
                     accepted = True
             if accepted and rho >= EXTRAPOLATE_RHO and exact_dynamics and not self.restoring \
                     and weight <= settings.trust_bounds[0] * (1.0 + 1e-9):
-                candidate, new = self.extrapolate(reference, candidate, new)
+                candidate, new = self.newton(reference, candidate, self.extrapolate(reference, candidate, new))
             self.adapt_mirror(accepted, weight)
             # A step the hard trust region held back is small because of the box, not because the point is
             # stationary: the small-change guard does not count it (a step below step_tol still does).
@@ -896,6 +896,40 @@ class _Solve:
             best = (longer, after)
         self.subproblem.evaluate(best[0].x, best[0].w)  # (the user's values at the step taken, as after a solve)
         return best
+
+    def newton(self, reference: Reference, candidate: SubproblemSolution,
+               best: tuple[SubproblemSolution, Reference]) -> tuple[SubproblemSolution, Reference]:
+        """The Newton step on the active set of ``candidate``'s program (:meth:`Subproblem.active_set_step`), and its
+        second-order correction, where either lowers the merit below ``best``'s (the step taken so far, and the
+        reference after it); else ``best``.
+
+        Called where :meth:`extrapolate` is: a step at the trust weight's floor that gained far more than its model
+        predicted was held short by the convexified curvature, not by the trust region.  The cart pendulum's
+        least-time tail: its reduced Hessian on the active set is positive definite with eigenvalues 1e-5 to 6e-4
+        where the program's steps were 4e-3 long and the Newton step 0.6; that step's second-order defects
+        (4e-5) cost the merit more than its gain until corrected."""
+        found = best
+        if reference.curvature is None:
+            return found
+        correction = None
+        for _ in range(2):  # the step, then its second-order correction
+            if not self.budget.allows(self.budget.expected("linearisation")):
+                break
+            step = self.subproblem.active_set_step(reference.x, reference.w, reference.linear, reference.rows,
+                                                   candidate, reference.curvature,
+                                                   weights=self.penalty.columns(self.problem.N, reference.rows),
+                                                   objective_weight=self.objective_weight, correction=correction)
+            if step is None:
+                break
+            cost, violation = self.subproblem.evaluate(step.x, step.w)
+            after = self.trial(step) if violation <= CONVEX_SLACK * (1.0 + abs(cost)) else None
+            if after is None:
+                break
+            if after.merit < found[1].merit:
+                found = (step, after)
+            correction = linearisation_error(self.model, reference, step, after)
+        self.subproblem.evaluate(found[0].x, found[0].w)  # (the user's values at the step taken)
+        return found
 
     def backtrack(self, reference: Reference,
                   candidate: SubproblemSolution) -> tuple[SubproblemSolution, Reference, float] | None:

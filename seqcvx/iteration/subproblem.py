@@ -44,6 +44,7 @@ from ..problem.problem import Problem
 from ..transcription.discretize import Discretization
 from ..transcription.flow_model import FlowModel
 from ..transcription.path import ElasticRows
+from .active_set import active_set_step
 from .curvature import Curvature, block_steps
 from .curvature_terms import CurvatureTerms
 from .layout import Columns, Layout, assemble, q_bounds, user_cones
@@ -245,20 +246,9 @@ class Subproblem:
                                           rows=rows, curved=curvature is not None,
                                           virtual_weight=self.virtual_weight, boxed=math.isfinite(radius))
         layout = self._layouts[key]
-        sx, sw, N, n = self.model.x_scale, self.model.w_scale, self.problem.N, self.problem.n_x
-        A_hat, B_hat = self._scaled_jacobians(linear)
+        sx, sw, N = self.model.x_scale, self.model.w_scale, self.problem.N
+        A_hat, B_hat = self._write_rows(layout, x, w, linear, rows, correction, radius)
         xs, ws = x / sx, w / sw
-        c_hat = linear.flow / sx - np.einsum("kij,kj->ki", A_hat, xs[:-1]) - np.einsum("kij,kj->ki", B_hat, ws)
-        _write_linear_rows(layout, layout.A.data, A_hat, B_hat, rows)
-        layout.b[: N * n] = c_hat.ravel() if correction is None else (c_hat + correction[0]).ravel()
-        if rows is not None:
-            layout.b[layout.elastic_rows] = rows.change(xs, ws) - rows.value  # (the coefficients at the reference)
-            if correction is not None:
-                layout.b[layout.elastic_rows] -= correction[1]
-        if math.isfinite(radius):
-            centre = np.concatenate([xs[0][self.problem.free_start], xs[1:].ravel(), ws[:, : self.problem.n_u].ravel(),
-                                     ws[0, self.problem.n_u:]])
-            layout.b[layout.box_rows] = np.concatenate([centre + radius, radius - centre])
         weight = 2.0 * trust_weight / N  # (w / N) ||z - r||^2 = ½ zᵀ (2w/N) z - (2w/N) rᵀ z + const
         layout.P.data[:] = objective_weight * layout.P_user + weight * layout.P_diag
         q = layout.q_user.copy()
@@ -289,6 +279,27 @@ class Subproblem:
                 q[layout.nu[0]] = q[layout.nu[1]] = weights[0]
             q[layout.buffers] = weights[1]
         return ConicProgram(P=layout.P, q=q, A=layout.A, b=layout.b, cones=layout.cones)
+
+    def _write_rows(self, layout: Layout, x: np.ndarray, w: np.ndarray, linear: Discretization,
+                    rows: ElasticRows | None, correction: tuple[np.ndarray, np.ndarray] | None,
+                    radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Write the linearised dynamics, the elastic rows and the trust box about ``(x, w)`` into ``layout``'s ``A``
+        and ``b`` (see :meth:`program`); return the scaled Jacobians ``Â`` (N, n_x, n_x) and ``B̂`` (N, n_x, n_w)."""
+        sx, sw, N, n = self.model.x_scale, self.model.w_scale, self.problem.N, self.problem.n_x
+        A_hat, B_hat = self._scaled_jacobians(linear)
+        xs, ws = x / sx, w / sw
+        c_hat = linear.flow / sx - np.einsum("kij,kj->ki", A_hat, xs[:-1]) - np.einsum("kij,kj->ki", B_hat, ws)
+        _write_linear_rows(layout, layout.A.data, A_hat, B_hat, rows)
+        layout.b[: N * n] = c_hat.ravel() if correction is None else (c_hat + correction[0]).ravel()
+        if rows is not None:
+            layout.b[layout.elastic_rows] = rows.change(xs, ws) - rows.value  # (the coefficients at the reference)
+            if correction is not None:
+                layout.b[layout.elastic_rows] -= correction[1]
+        if math.isfinite(radius):
+            centre = np.concatenate([xs[0][self.problem.free_start], xs[1:].ravel(), ws[:, : self.problem.n_u].ravel(),
+                                     ws[0, self.problem.n_u:]])
+            layout.b[layout.box_rows] = np.concatenate([centre + radius, radius - centre])
+        return A_hat, B_hat
 
     def solve(self, x: np.ndarray, w: np.ndarray, linear: Discretization, rows: ElasticRows | None,
               trust_weight: float, *, virtual: bool = True, time_limit: float = math.inf,
@@ -361,8 +372,79 @@ class Subproblem:
             return SubproblemSolution(x=np.full_like(x, nan), w=np.full_like(w, nan), virtual=np.full((N, n), nan),
                                       buffers=np.full(R, nan), cost=nan, step=nan, status=outcome.status,
                                       solver_time=outcome.solver_time)
-        z = outcome.z
-        layout = self._layouts[key]
+        return self._solution(self._layouts[key], key, outcome.z, outcome.y, x, w, curvature, outcome.status,
+                              outcome.solver_time, riccati=curvature is not None and
+                              self.curvature_terms.convexified is not None)
+
+    def active_set_step(self, x: np.ndarray, w: np.ndarray, linear: Discretization, rows: ElasticRows | None,
+                        solution: SubproblemSolution, curvature: Curvature, *,
+                        weights: tuple[np.ndarray, np.ndarray], objective_weight: float = 1.0,
+                        correction: tuple[np.ndarray, np.ndarray] | None = None) -> SubproblemSolution | None:
+        """A Newton step on the active set of ``solution`` (:mod:`seqcvx.iteration.active_set`): the program
+        ``solution`` solved, with the exact curvature ``curvature.raw`` in place of its convex form and no proximal
+        term, minimised on the rows ``solution`` holds active (a hard trust region's left out).
+
+        Parameters
+        ----------
+        x : ndarray, shape (N + 1, n_x)
+            The reference states ``solution``'s program was built about.
+        w : ndarray, shape (N, n_w)
+            Its extended controls.
+        linear : Discretization
+            The linear model about ``(x, w)``.
+        rows : ElasticRows or None
+            The nonconvex constraints linearised about ``(x, w)``.
+        solution : SubproblemSolution
+            A solved exact-dynamics program with duals (its ``z``, ``y`` and ``key``).
+        curvature : Curvature
+            The second-order model that program was built with.
+        weights : (ndarray, ndarray)
+            The L1 penalty weights (see :meth:`program`; the buffers' are used).
+        objective_weight : float
+            The weight of the user's objective.
+        correction : (ndarray, ndarray), optional
+            A second-order correction of the linear models (see :meth:`program`).
+
+        Returns
+        -------
+        SubproblemSolution or None
+            The step's point (``status`` ``"optimal"``, no solver time; its multipliers where the whole step was
+            taken, else ``solution``'s), or None where the program is not a QP or the step could not be made
+            (:func:`~seqcvx.iteration.active_set.active_set_step`).
+        """
+        layout = self._layouts.get(solution.key)
+        if layout is None or layout.nu is not None or solution.z is None or solution.y is None \
+                or layout.H_pos is None:
+            return None
+        self._write_rows(layout, x, w, linear, rows, correction, math.inf)
+        P = layout.P.copy()
+        P.data[:] = objective_weight * layout.P_user
+        np.add.at(P.data, layout.H_pos, curvature.raw[layout.H_mask])
+        q = layout.q_user.copy()
+        q[: self.user.form.width] *= objective_weight
+        steps = block_steps(x / self.model.x_scale, w / self.model.w_scale)
+        np.add.at(q, layout.block_cols, -np.einsum("bij,bj->bi", curvature.raw, steps))
+        q[layout.buffers] = weights[1]
+        ignored = np.zeros(layout.b.size, dtype=bool)
+        ignored[layout.box_rows] = True
+        step = active_set_step(P, q, layout.A, layout.b, layout.cones, solution.z, solution.y, ignored)
+        if step is None:
+            return None
+        found = self._solution(layout, solution.key, step.z, step.y, x, w, None, "optimal", 0.0, riccati=False)
+        if step.y is None:
+            found = replace(found, multiplier=solution.multiplier, dynamics_multipliers=solution.dynamics_multipliers,
+                            rows_multipliers=solution.rows_multipliers, y=solution.y)
+        return replace(found, curvature=curvature.quadratic(found.x / self.model.x_scale - x / self.model.x_scale,
+                                                            found.w / self.model.w_scale - w / self.model.w_scale,
+                                                            curvature.raw))
+
+    def _solution(self, layout: Layout, key: tuple, z: np.ndarray, y: np.ndarray | None, x: np.ndarray,
+                  w: np.ndarray, curvature: Curvature | None, status: str, solver_time: float, *,
+                  riccati: bool) -> SubproblemSolution:
+        """The :class:`SubproblemSolution` of a program's solution ``z`` (duals ``y``, Clarabel's convention) about
+        the reference ``(x, w)``; the user's program set to it.  ``curvature``: the model the program was built
+        with (its multipliers and quadratic term follow its convex form), None for the exact model's."""
+        model, N, n = self.model, self.problem.N, self.problem.n_x
         x_hat, u_hat, q_hat = z[self.columns.x], z[self.columns.u], z[self.columns.q]
         w_hat = np.concatenate([u_hat, np.tile(q_hat, (N, 1))], axis=1)
         x_new, w_new = x_hat * model.x_scale, w_hat * model.w_scale
@@ -372,24 +454,24 @@ class Subproblem:
         self.user.set_scaled(x_hat, u_hat, q_hat)
         # The solvers' duals y of the rows A z - b: the dynamics rows are -(Φ̂ - x̂_{k+1}) linearised, so the
         # multipliers of Φ̂_k - x̂_{k+1} = 0 are -y; the elastic rows' are y >= 0 as they are.
-        dynamics = None if outcome.y is None else -outcome.y[: N * n].reshape(N, n)
+        dynamics = None if y is None else -y[: N * n].reshape(N, n)
         if dynamics is not None and curvature is not None:
             dynamics = self.curvature_terms.multipliers(dynamics, dx, dw)
-        rows_multipliers = None if outcome.y is None or not R else outcome.y[layout.elastic_rows].copy()
+        R = layout.buffers.size
+        rows_multipliers = None if y is None or not R else y[layout.elastic_rows].copy()
         multiplier = math.nan if dynamics is None else float(np.max(np.abs(dynamics)))
         quadratic = 0.0
         if curvature is not None:  # the curvature the program actually minimised on its linearised dynamics
             quadratic = self.curvature_terms.quadratic(curvature, dx, dw)
-        y = None
+        duals = None
         if dynamics is not None:
-            y = outcome.y.copy()
-            y[: N * n] = -dynamics.ravel()
-        riccati = curvature is not None and self.curvature_terms.convexified is not None
+            duals = y.copy()
+            duals[: N * n] = -dynamics.ravel()
         return SubproblemSolution(x=x_new, w=w_new, virtual=virtual_control, buffers=z[layout.buffers],
-                                  cost=self.user.cost(), step=step, status=outcome.status,
-                                  solver_time=outcome.solver_time, multiplier=multiplier, curvature=quadratic,
-                                  dynamics_multipliers=dynamics, rows_multipliers=rows_multipliers,
-                                  z=z.copy(), y=y, key=key, gradient=self._objective_gradient(layout, z, riccati))
+                                  cost=self.user.cost(), step=step, status=status, solver_time=solver_time,
+                                  multiplier=multiplier, curvature=quadratic, dynamics_multipliers=dynamics,
+                                  rows_multipliers=rows_multipliers, z=z.copy(), y=duals,
+                                  key=key, gradient=self._objective_gradient(layout, z, riccati))
 
     def _fallback(self, key: tuple, program: ConicProgram, accuracy: float, time_limit: float,
                   failed: BackendSolution) -> BackendSolution:
