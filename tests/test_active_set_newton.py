@@ -21,6 +21,8 @@ import scipy.sparse as sp
 
 import seqcvx
 from seqcvx.iteration import active_set as active_set_module
+from seqcvx.iteration import solve as solve_module
+from seqcvx.iteration import subproblem as subproblem_module
 from seqcvx.iteration.active_set import active_set_step
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -163,7 +165,7 @@ def test_the_cart_pendulums_least_time_converges_at_ipopts_optimum(cart_ipopt):
 @pytest.mark.slow  # the cart pendulum's 100 iterations (2 s)
 def test_without_the_newton_steps_the_cart_pendulum_ends_its_hundred_iterations_above_the_optimum(monkeypatch,
                                                                                                    cart_ipopt):
-    monkeypatch.setattr(seqcvx.iteration.solve._Solve, "newton", lambda self, reference, candidate, best: best)
+    monkeypatch.setattr(solve_module._Solve, "newton", lambda self, reference, candidate, best: best)
     result = seqcvx.solve(cart_pendulum.problem(100))
     assert result.status is seqcvx.Status.MAX_ITERATIONS
     assert result.cost > cart_ipopt * (1.0 + 1e-6)
@@ -172,8 +174,33 @@ def test_without_the_newton_steps_the_cart_pendulum_ends_its_hundred_iterations_
 @pytest.mark.slow  # Goddard's rocket twice (4 s)
 def test_goddards_singular_tail_is_shorter_with_the_newton_steps(monkeypatch):
     with_newton = seqcvx.solve(references.make_problem("goddard_rocket", 100))
-    monkeypatch.setattr(seqcvx.iteration.solve._Solve, "newton", lambda self, reference, candidate, best: best)
+    monkeypatch.setattr(solve_module._Solve, "newton", lambda self, reference, candidate, best: best)
     without = seqcvx.solve(references.make_problem("goddard_rocket", 100))
     assert with_newton.success and without.success
     assert with_newton.cost <= without.cost + 1e-9  # the same optimum or lower (-1.0128369 against -1.0128362)
     assert with_newton.iterations <= without.iterations - 10  # 37 against 50
+
+
+@pytest.mark.slow  # the ducted fan twice (3-5 s)
+def test_newton_points_far_outside_their_model_are_not_tried_again_at_once(monkeypatch):
+    """The ducted fan's Newton points raised the merit 55 times as much as the program's steps lowered it, falling
+    below once over 36 iterations: letting the next log2(rise) chances pass leaves its iterates as they were."""
+    from published import ducted_fan
+
+    attempts = []
+    plain_step = subproblem_module.Subproblem.active_set_step
+
+    def counted(self, *args, **kwargs):
+        attempts.append(kwargs.get("start") is None)
+        return plain_step(self, *args, **kwargs)
+
+    monkeypatch.setattr(subproblem_module.Subproblem, "active_set_step", counted)
+    waiting = seqcvx.solve(ducted_fan.problem(100))
+    waited = sum(attempts)
+    attempts.clear()
+    monkeypatch.setattr(solve_module, "NEWTON_WAIT", 0)
+    eager = seqcvx.solve(ducted_fan.problem(100))
+    assert waiting.success and eager.success
+    assert waiting.iterations == eager.iterations
+    assert waiting.cost == pytest.approx(eager.cost, rel=1e-9)
+    assert waited <= sum(attempts) / 2  # 10 against 39 attempts

@@ -18,13 +18,13 @@ cones must be zero and non-negative ones (a QP).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["ActiveSetStep", "active_set_step", "ROUNDS", "MIN_FRACTION", "REGULARISATION"]
+__all__ = ["ActiveSetStep", "KKTSystem", "active_set_step", "ROUNDS", "MIN_FRACTION", "REGULARISATION"]
 
 #: Most KKT solves of one step (each after the active set changed).
 ROUNDS = 4
@@ -35,10 +35,57 @@ MIN_FRACTION = 0.1
 REGULARISATION = 1e-10
 #: Rounds of iterative refinement of each KKT solve against the unregularised matrix.
 REFINEMENTS = 2
+#: A KKT solution is kept where it meets its system to this, relative to ``max(1, |rhs|)``.
+RESIDUAL_TOL = 1e-9
 #: A row is active where its slack is at most this, relative to ``1 + |b|``, ...
 SLACK_TOL = 1e-9
 #: ... or its multiplier at least this, relative to ``max(1, |y|)``; one below minus it has the wrong sign.
 MULTIPLIER_TOL = 1e-8
+
+
+@dataclass(frozen=True)
+class KKTSystem:
+    """A factored KKT matrix of the quadratic on one set of active rows, for further right-hand sides.
+
+    Attributes
+    ----------
+    active : ndarray of bool, shape (m,)
+        The rows it holds as equalities.
+    matrix : scipy.sparse.csc_array, shape (n + m_a, n + m_a)
+        ``[[H, A_aᵀ], [A_a, 0]]`` unregularised (the refinement's residuals are taken against it).
+    factor : scipy.sparse.linalg.SuperLU
+        Its regularised factorisation.
+    """
+
+    active: np.ndarray
+    matrix: sp.csc_array
+    factor: spla.SuperLU = field(repr=False)
+
+    def solve(self, q: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(z, y)`` with ``H z + A_aᵀ y = -q``, ``A_a z = b_a`` (``b`` of all m rows), refined :data:`REFINEMENTS`
+        times; None where the refined solution is not finite or does not meet the system to :data:`RESIDUAL_TOL`.
+
+        Parameters
+        ----------
+        q : ndarray, shape (n,)
+            The linear cost.
+        b : ndarray, shape (m,)
+            The right-hand sides of all rows (the active ones are used).
+
+        Returns
+        -------
+        (ndarray, ndarray) or None
+            The variables, shape (n,), and the active rows' multipliers, shape (m_a,).
+        """
+        rhs = np.concatenate([-q, b[self.active]])
+        with np.errstate(all="ignore"):
+            solution = self.factor.solve(rhs)
+            for _ in range(REFINEMENTS):  # the regularisation's error taken out where the system has a solution
+                solution = solution + self.factor.solve(rhs - self.matrix @ solution)
+            residual = np.max(np.abs(self.matrix @ solution - rhs), initial=0.0)
+        if not np.all(np.isfinite(solution)) or residual > RESIDUAL_TOL * max(1.0, np.max(np.abs(rhs), initial=0.0)):
+            return None
+        return solution[: q.size], solution[q.size:]
 
 
 @dataclass(frozen=True)
@@ -54,15 +101,19 @@ class ActiveSetStep:
         step was cut at a blocking row (the point solves no KKT system) or an active inequality's is negative.
     fraction : float
         The fraction of the way from the program's solution to the equality-constrained one taken (1: whole).
+    system : KKTSystem
+        The last KKT system solved (its active rows and factorisation), where a second-order correction starts.
     """
 
     z: np.ndarray
     y: np.ndarray | None
     fraction: float
+    system: KKTSystem = field(repr=False)
 
 
 def active_set_step(H: sp.csc_array, q: np.ndarray, A: sp.csc_array, b: np.ndarray, cones: list[tuple],
-                    z: np.ndarray, y: np.ndarray, ignored: np.ndarray) -> ActiveSetStep | None:
+                    z: np.ndarray, y: np.ndarray, ignored: np.ndarray, *,
+                    start: KKTSystem | None = None) -> ActiveSetStep | None:
     """The equality-constrained minimiser of ``½ zᵀ H z + qᵀ z`` on the active set of the solution ``(z, y)``.
 
     Parameters
@@ -83,12 +134,15 @@ def active_set_step(H: sp.csc_array, q: np.ndarray, A: sp.csc_array, b: np.ndarr
         Its multipliers (Clarabel's convention).
     ignored : ndarray of bool, shape (m,)
         Inequality rows neither made active nor enforced (a hard trust region's).
+    start : KKTSystem, optional
+        A system of the same ``H`` and ``A`` (another step's, whose ``b`` differed: a second-order correction's
+        first), whose active rows and factorisation the first round takes instead of ``(z, y)``'s.
 
     Returns
     -------
     ActiveSetStep or None
-        None where a cone is not a zero or non-negative one, the KKT system is singular or not finite, the
-        active set did not settle, or a blocking row cut the step below :data:`MIN_FRACTION`.
+        None where a cone is not a zero or non-negative one, the KKT system is singular or not finite, or a
+        blocking row cut the step below :data:`MIN_FRACTION`.
     """
     if any(kind not in ("zero", "nonneg") for kind, *_ in cones):
         return None
@@ -100,47 +154,58 @@ def active_set_step(H: sp.csc_array, q: np.ndarray, A: sp.csc_array, b: np.ndarr
     inequality = ~equality & ~ignored
     slack = b - A @ z
     scale = max(1.0, float(np.max(np.abs(y), initial=0.0)))
-    active = equality | (inequality & ((slack <= SLACK_TOL * (1.0 + np.abs(b))) | (y > MULTIPLIER_TOL * scale)))
+    if start is None:
+        active = equality | (inequality & ((slack <= SLACK_TOL * (1.0 + np.abs(b))) | (y > MULTIPLIER_TOL * scale)))
+    else:
+        active = start.active.copy()
     symmetric = (H + H.T - sp.diags_array(H.diagonal())).tocsc()
+    rows_of = A.tocsr()
+    system = start
     cut: tuple[np.ndarray, float] | None = None  # the last round's step, cut at its blocking row
     for _ in range(ROUNDS):
-        rows = np.flatnonzero(active)
-        solution = _kkt_solution(symmetric, q, A[rows], b[rows])
+        if system is None or not np.array_equal(system.active, active):
+            system = _kkt_system(symmetric, rows_of, active)
+        solution = None if system is None else system.solve(q, b)
+        if solution is None:  # (the diagonal pivots did not hold: partial pivoting)
+            system = _kkt_system(symmetric, rows_of, active, pivoting=True)
+            solution = None if system is None else system.solve(q, b)
         if solution is None:
             return None
         z_new, multipliers = solution
         y_new = np.zeros(b.size)
-        y_new[rows] = multipliers
+        y_new[active] = multipliers
         slack_new = b - A @ z_new
         broken = inequality & ~active & (slack_new < 0.0)
         if not np.any(broken):
             # (Multipliers of the wrong sign: the point is no KKT point of the program, only of its active rows.)
             signed = not np.any(inequality & active & (y_new < -MULTIPLIER_TOL * scale))
-            return ActiveSetStep(z_new, y_new if signed else None, 1.0)
+            return ActiveSetStep(z_new, y_new if signed else None, 1.0, system)
         fractions = slack[broken] / (slack[broken] - slack_new[broken])
         fraction = float(np.min(fractions))
         cut = (z + fraction * (z_new - z), fraction)
         active[np.flatnonzero(broken)[fractions <= fraction * (1.0 + 1e-9)]] = True
     if cut is None or cut[1] < MIN_FRACTION:
         return None
-    return ActiveSetStep(cut[0], None, cut[1])
+    return ActiveSetStep(cut[0], None, cut[1], system)
 
 
-def _kkt_solution(H: sp.csc_array, q: np.ndarray, A: sp.csc_array,
-                  b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(z, y)`` with ``H z + Aᵀ y = -q`` and ``A z = b`` (factored with :data:`REGULARISATION`, refined
-    :data:`REFINEMENTS` times), or None."""
-    n, m = H.shape[0], A.shape[0]
-    K = sp.block_array([[H, A.T], [A, None]], format="csc")
-    regularised = (K + sp.diags_array(np.concatenate([np.full(n, REGULARISATION), np.full(m, -REGULARISATION)])))
-    rhs = np.concatenate([-q, b])
+def _kkt_system(H: sp.csc_array, A: sp.csr_array, active: np.ndarray, *,
+                pivoting: bool = False) -> KKTSystem | None:
+    """The KKT system of ``H`` (symmetric, shape (n, n)) on the rows ``active`` of ``A`` (shape (m, n)), factored with
+    :data:`REGULARISATION`; None where it is singular.
+
+    Without ``pivoting`` the factorisation pivots on the diagonal in a symmetric ordering (SuperLU's symmetric mode:
+    the ducted fan's KKT matrices of 2000 rows in 1.4 ms and 26k entries, against 7 ms and 190k with threshold
+    pivoting, the refined solutions as accurate); with it, by partial pivoting.
+    """
+    n = H.shape[0]
+    A_active = A[np.flatnonzero(active)]
+    m = A_active.shape[0]
+    matrix = sp.block_array([[H, A_active.T], [A_active, None]], format="csc")
+    regularised = (matrix + sp.diags_array(np.concatenate([np.full(n, REGULARISATION),
+                                                           np.full(m, -REGULARISATION)]))).tocsc()
+    options = {} if pivoting else {"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}
     try:
-        factor = spla.splu(regularised.tocsc())
+        return KKTSystem(active.copy(), matrix, spla.splu(regularised, **options))
     except RuntimeError:  # (singular)
         return None
-    solution = factor.solve(rhs)
-    for _ in range(REFINEMENTS):  # the regularisation's error taken out, where the unregularised system has a solution
-        solution = solution + factor.solve(rhs - K @ solution)
-    if not np.all(np.isfinite(solution)):
-        return None
-    return solution[:n], solution[n:]

@@ -65,6 +65,9 @@ PROBE_FRACTIONS = (1.0, 0.1, 0.01, 1e-3)
 #: unlengthened: 66 iterations, 50 with 1.2; the rest of the set unchanged but the ducted fan, 80 -> 79.)
 EXTRAPOLATE_RHO = 1.2
 EXTRAPOLATE = (2.0, 4.0, 8.0)
+#: The most chances to try a Newton step on the active set let pass after one that raised the merit (see
+#: :meth:`_Solve.newton`).
+NEWTON_WAIT = 8
 CONVEX_SLACK = 1e-9
 #: Most feasibility restorations in one solve (a stall after the last one ends it INFEASIBLE).
 MAX_RESTORATIONS = 3
@@ -419,6 +422,7 @@ class _Solve:
         self.radius = TrustRadius()
         self._dense: tuple[np.ndarray, Simulation] | None = None
         self._exact_rejected = 0
+        self._newton_wait = 0  # chances to try a Newton step still to let pass (see newton)
         self._kkt = math.nan  # the KKT residual at the reference (NaN at the guess)
         self._costates: np.ndarray | None = None  # the last accepted optimality step's dynamics multipliers
         self._accepted: SubproblemSolution | None = None  # the subproblem solution of that step
@@ -907,27 +911,42 @@ class _Solve:
         predicted was held short by the convexified curvature, not by the trust region.  The cart pendulum's
         least-time tail: its reduced Hessian on the active set is positive definite with eigenvalues 1e-5 to 6e-4
         where the program's steps were 4e-3 long and the Newton step 0.6; that step's second-order defects
-        (4e-5) cost the merit more than its gain until corrected."""
+        (4e-5) cost the merit more than its gain until corrected.
+
+        A Newton point that raised the merit ``2^k`` times as much as the step taken lowered it is far outside its
+        model's reach: the next ``k`` (at most :data:`NEWTON_WAIT`) chances to try one are let pass.  (The ducted
+        fan's rose from 55 times to below once over 36 iterations before one was taken: 1.3 s against 2.7 s, the
+        same iterations.)"""
         found = best
         if reference.curvature is None:
             return found
-        correction = None
-        for _ in range(2):  # the step, then its second-order correction
+        if self._newton_wait > 0:
+            self._newton_wait -= 1
+            return found
+        newton_best = math.inf  # the lowest merit a Newton point reached
+        correction, system = None, None
+        for _ in range(2):  # the step, then its second-order correction (from the step's active rows)
             if not self.budget.allows(self.budget.expected("linearisation")):
                 break
-            step = self.subproblem.active_set_step(reference.x, reference.w, reference.linear, reference.rows,
-                                                   candidate, reference.curvature,
-                                                   weights=self.penalty.columns(self.problem.N, reference.rows),
-                                                   objective_weight=self.objective_weight, correction=correction)
-            if step is None:
+            found_step = self.subproblem.active_set_step(reference.x, reference.w, reference.linear, reference.rows,
+                                                         candidate, reference.curvature,
+                                                         weights=self.penalty.columns(self.problem.N, reference.rows),
+                                                         objective_weight=self.objective_weight, correction=correction,
+                                                         start=system)
+            if found_step is None:
                 break
+            step, system = found_step
             cost, violation = self.subproblem.evaluate(step.x, step.w)
             after = self.trial(step) if violation <= CONVEX_SLACK * (1.0 + abs(cost)) else None
             if after is None:
                 break
+            newton_best = min(newton_best, after.merit)
             if after.merit < found[1].merit:
                 found = (step, after)
             correction = linearisation_error(self.model, reference, step, after)
+        if found is best and math.isfinite(newton_best):
+            rise = (newton_best - reference.merit) / max(abs(reference.merit - best[1].merit), 1e-300)
+            self._newton_wait = min(NEWTON_WAIT, int(math.log2(rise))) if rise >= 2.0 else 0
         self.subproblem.evaluate(found[0].x, found[0].w)  # (the user's values at the step taken)
         return found
 

@@ -44,7 +44,7 @@ from ..problem.problem import Problem
 from ..transcription.discretize import Discretization
 from ..transcription.flow_model import FlowModel
 from ..transcription.path import ElasticRows
-from .active_set import active_set_step
+from .active_set import KKTSystem, active_set_step
 from .curvature import Curvature, block_steps
 from .curvature_terms import CurvatureTerms
 from .layout import Columns, Layout, assemble, q_bounds, user_cones
@@ -379,7 +379,8 @@ class Subproblem:
     def active_set_step(self, x: np.ndarray, w: np.ndarray, linear: Discretization, rows: ElasticRows | None,
                         solution: SubproblemSolution, curvature: Curvature, *,
                         weights: tuple[np.ndarray, np.ndarray], objective_weight: float = 1.0,
-                        correction: tuple[np.ndarray, np.ndarray] | None = None) -> SubproblemSolution | None:
+                        correction: tuple[np.ndarray, np.ndarray] | None = None,
+                        start: KKTSystem | None = None) -> tuple[SubproblemSolution, KKTSystem] | None:
         """A Newton step on the active set of ``solution`` (:mod:`seqcvx.iteration.active_set`): the program
         ``solution`` solved, with the exact curvature ``curvature.raw`` in place of its convex form and no proximal
         term, minimised on the rows ``solution`` holds active (a hard trust region's left out).
@@ -404,13 +405,15 @@ class Subproblem:
             The weight of the user's objective.
         correction : (ndarray, ndarray), optional
             A second-order correction of the linear models (see :meth:`program`).
+        start : KKTSystem, optional
+            The system the step before this correction ended with (same reference and curvature), to start from.
 
         Returns
         -------
-        SubproblemSolution or None
+        (SubproblemSolution, KKTSystem) or None
             The step's point (``status`` ``"optimal"``, no solver time; its multipliers where the whole step was
-            taken, else ``solution``'s), or None where the program is not a QP or the step could not be made
-            (:func:`~seqcvx.iteration.active_set.active_set_step`).
+            taken, else ``solution``'s) and the KKT system it ended with, or None where the program is not a QP or
+            the step could not be made (:func:`~seqcvx.iteration.active_set.active_set_step`).
         """
         layout = self._layouts.get(solution.key)
         if layout is None or layout.nu is not None or solution.z is None or solution.y is None \
@@ -427,16 +430,16 @@ class Subproblem:
         q[layout.buffers] = weights[1]
         ignored = np.zeros(layout.b.size, dtype=bool)
         ignored[layout.box_rows] = True
-        step = active_set_step(P, q, layout.A, layout.b, layout.cones, solution.z, solution.y, ignored)
+        step = active_set_step(P, q, layout.A, layout.b, layout.cones, solution.z, solution.y, ignored, start=start)
         if step is None:
             return None
         found = self._solution(layout, solution.key, step.z, step.y, x, w, None, "optimal", 0.0, riccati=False)
         if step.y is None:
             found = replace(found, multiplier=solution.multiplier, dynamics_multipliers=solution.dynamics_multipliers,
                             rows_multipliers=solution.rows_multipliers, y=solution.y)
-        return replace(found, curvature=curvature.quadratic(found.x / self.model.x_scale - x / self.model.x_scale,
-                                                            found.w / self.model.w_scale - w / self.model.w_scale,
-                                                            curvature.raw))
+        quadratic = curvature.quadratic(found.x / self.model.x_scale - x / self.model.x_scale,
+                                        found.w / self.model.w_scale - w / self.model.w_scale, curvature.raw)
+        return replace(found, curvature=quadratic), step.system
 
     def _solution(self, layout: Layout, key: tuple, z: np.ndarray, y: np.ndarray | None, x: np.ndarray,
                   w: np.ndarray, curvature: Curvature | None, status: str, solver_time: float, *,
