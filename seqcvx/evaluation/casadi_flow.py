@@ -19,11 +19,11 @@ numpy engine's to rounding.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from .buffered import BufferedFunction
 from .compiled import CompiledFunction, expression_digest
 from .numpy_flow import NumpyEngine
 from .tracing import Traced, trace
@@ -89,7 +89,7 @@ class CasadiEngine:
         self._n_b = n_b
         self._built: dict[str, CompiledFunction] = {}
         self._numpy = NumpyEngine()
-        self._mapped: dict[tuple[str, int, str], Any] = {}
+        self._mapped: dict[tuple[str, int, str], BufferedFunction] = {}
 
     @classmethod
     def for_problem(cls, problem: Any) -> CasadiEngine:
@@ -200,12 +200,13 @@ class CasadiEngine:
         """
         return all([function.wait() for function in self._built.values()])
 
-    def _map(self, name: str, count: int) -> Callable[..., Any]:
-        """The function ``name`` mapped over ``count`` intervals (compiled, once its library is there)."""
+    def _map(self, name: str, count: int) -> BufferedFunction:
+        """The function ``name`` mapped over ``count`` intervals (compiled, once its library is there), evaluated on
+        buffers of its own (:mod:`seqcvx.evaluation.buffered`)."""
         function = self.function(name).current()
         key = (name, count, function.name())
         if key not in self._mapped:
-            self._mapped[key] = function.map(count)
+            self._mapped[key] = BufferedFunction(function.map(count))
         return self._mapped[key]
 
     # -- the evaluations -----------------------------------------------------------------------
@@ -357,8 +358,8 @@ class CasadiEngine:
     def _hessians(self, name: str, count: int, *columns: Any) -> np.ndarray:
         """The Hessian function ``name`` mapped over ``count`` rows (its inputs one column a row), shape
         (count, n_b, n_b)."""
-        H = self._map(name, count)(*columns)
-        return np.asarray(H).reshape(self._n_b, count, self._n_b).transpose(1, 0, 2)
+        (H,) = self._map(name, count)(*columns)
+        return H.reshape(self._n_b, count, self._n_b).transpose(1, 0, 2)
 
 
 def _row(h: float | np.ndarray) -> np.ndarray:

@@ -6,8 +6,9 @@ stage costs a handful of small-array calls, about 13 µs (13 ms at N = 1000).  W
 closed-form expression: it is written once in CasADi ``SX`` and accumulated over the N stages
 (``Function.mapaccum``), evaluated by CasADi's virtual machine (5.7 ms at N = 1000, 0.86 ms at N = 100 against
 1.4 ms) until its generated C, compiled in the background and cached on disk per size and N
-(:mod:`seqcvx.evaluation.compiled`), is there (3.6 ms and 0.43 ms).  The values are the numpy loop's to
-rounding.
+(:mod:`seqcvx.evaluation.compiled`), is there (3.6 ms and 0.43 ms; 0.034 ms at N = 100 on buffers of its own,
+:mod:`seqcvx.evaluation.buffered`, the rest of the 0.43 ms CasADi's conversion of the arguments).  The values are
+the numpy loop's to rounding.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..evaluation.buffered import BufferedFunction
 from ..evaluation.compiled import CompiledFunction
 
 __all__ = ["RiccatiKernel", "riccati_kernel", "VERSION"]
@@ -44,6 +46,7 @@ class RiccatiKernel:
         self._name = f"seqcvx_riccati_v{VERSION}_{n_xi}_{floor}"
         self._stage: Any = None
         self._whole: dict[int, CompiledFunction] = {}
+        self._buffered: dict[int, BufferedFunction] = {}  # the current function of each N, on its buffers
 
     def stage(self) -> Any:
         """One stage, ``(P, G_k, E_k, floor, mirror) -> (P_k, M_k lifted, lift)``, built on first use.
@@ -109,10 +112,13 @@ class RiccatiKernel:
         # The stages in the order the recursion meets them (N - 1 first), side by side.
         G = blocks[::-1].transpose(1, 0, 2).reshape(n_b, N * n_b)
         Es = E[::-1].transpose(1, 0, 2).reshape(n_xi, N * n_b)
-        P, M, lift = self._whole[N].current()(np.zeros((n_xi, n_xi)), G, Es, floor, mirror)
-        P = np.asarray(P).reshape(n_xi, N, n_xi).transpose(1, 0, 2)[::-1]
-        M = np.asarray(M).reshape(n_b, N, n_b).transpose(1, 0, 2)[::-1]
-        return M, P, np.asarray(lift).ravel()[::-1]
+        function = self._whole[N].current()
+        if N not in self._buffered or self._buffered[N].function is not function:
+            self._buffered[N] = BufferedFunction(function)
+        P, M, lift = self._buffered[N](0.0, G, Es, floor, mirror)
+        P = P.reshape(n_xi, N, n_xi).transpose(1, 0, 2)[::-1]
+        M = M.reshape(n_b, N, n_b).transpose(1, 0, 2)[::-1]
+        return M, P, lift.ravel()[::-1]
 
 
 def riccati_kernel(n_xi: int, relative_floor: float) -> RiccatiKernel:
