@@ -156,11 +156,14 @@ class Subproblem:
         self.curvature_terms = CurvatureTerms(problem, model)
         self._layouts: dict[tuple, Layout] = {}
         self._backends: dict[tuple, object] = {}
+        self._kkt_rows: dict[tuple, Any] = {}  # each layout's A, its linear models' entries rewritten per residual
+        self._scaled: tuple[Discretization, np.ndarray, np.ndarray] | None = None  # the last scaled Jacobians
 
     def reset(self) -> None:
         """Forget the assembled programs and solver workspaces (the elastic rows' pattern changed)."""
         self._layouts.clear()
         self._backends.clear()
+        self._kkt_rows.clear()
 
     # -- evaluation --------------------------------------------------------------------------
 
@@ -539,7 +542,9 @@ class Subproblem:
         if solution.y is None or solution.gradient is None or solution.key not in self._layouts:
             return math.nan, math.nan
         layout = self._layouts[solution.key]
-        A = layout.A.copy()
+        if solution.key not in self._kkt_rows:  # (its fixed entries once; the linear models' rewritten each time)
+            self._kkt_rows[solution.key] = layout.A.copy()
+        A = self._kkt_rows[solution.key]
         _write_linear_rows(layout, A.data, *self._scaled_jacobians(linear), rows)
         y, gradient = solution.y, solution.gradient
         width = self.user.form.width
@@ -554,9 +559,16 @@ class Subproblem:
         return stationarity, complementarity
 
     def _scaled_jacobians(self, linear: Discretization) -> tuple[np.ndarray, np.ndarray]:
-        """The linear model's Jacobians in the program's scaled units: ``Â`` (N, n_x, n_x), ``B̂`` (N, n_x, n_w)."""
+        """The linear model's Jacobians in the program's scaled units: ``Â`` (N, n_x, n_x), ``B̂`` (N, n_x, n_w).
+
+        The last model's are kept: the KKT residual at a step's end and the next program are both about it."""
+        if self._scaled is not None and self._scaled[0] is linear:
+            return self._scaled[1], self._scaled[2]
         sx, sw = self.model.x_scale, self.model.w_scale
-        return (linear.A * sx[None, None, :] / sx[None, :, None], linear.B * sw[None, None, :] / sx[None, :, None])
+        A_hat = linear.A * sx[None, None, :] / sx[None, :, None]
+        B_hat = linear.B * sw[None, None, :] / sx[None, :, None]
+        self._scaled = (linear, A_hat, B_hat)
+        return A_hat, B_hat
 
     @staticmethod
     def _key(virtual: bool, rows: ElasticRows | None, curvature: Curvature | None,

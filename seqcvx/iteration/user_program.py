@@ -298,12 +298,12 @@ class UserProgram:
         q : ndarray, shape (n_p + [1 if the final time is free],)
             The parameters, then the final time.
         """
-        self._variables["X"].value = x
-        self._variables["U"].value = u
+        _set(self._variables["X"], x)
+        _set(self._variables["U"], u)
         if "P" in self._variables:
-            self._variables["P"].value = q[: self.problem.n_p]
+            _set(self._variables["P"], q[: self.problem.n_p])
         if "T" in self._variables:
-            self._variables["T"].value = q[-1]
+            _set(self._variables["T"], q[-1])
 
     def evaluate(self, x: np.ndarray, u: np.ndarray, q: np.ndarray) -> tuple[float, float]:
         """The objective at a point (physical units) and the largest violation of the convex constraints.
@@ -353,3 +353,13 @@ class UserProgram:
         float
         """
         return float(self.objective.value)
+
+
+def _set(variable: cp.Variable, value: np.ndarray) -> None:
+    """Give the plain ``variable`` a copy of ``value`` (its shape), past cvxpy's validation of the value (0.1 ms a
+    call, a third of the user's objective's evaluation on the car): the iteration's values are finite arrays of the
+    variable's shape by construction."""
+    value = np.array(value, dtype=float)
+    if value.shape != variable.shape:
+        raise ValueError(f"{variable.name()!r} has shape {variable.shape}, got a value of shape {value.shape}.")
+    variable.save_value(value)
