@@ -145,3 +145,34 @@ def test_steps_that_beat_their_model_at_the_weights_floor_are_lengthened(monkeyp
     assert lengthened.success and plain.success
     assert lengthened.cost == pytest.approx(plain.cost, rel=1e-6)
     assert lengthened.iterations <= plain.iterations - 5
+
+
+def test_no_second_order_correction_where_the_linear_models_missed_by_far_more_than_the_step(monkeypatch):
+    """The robot arm's trial flows at its longest horizon miss their linear models by 1e23: a second-order
+    correction of that is no program a convex solver can solve (PIQP spent its 250 iterations on each, Clarabel
+    called them infeasible).  They are not tried; the iterates are the same as when they were tried and failed."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+    import references
+
+    from seqcvx.iteration import subproblem as subproblem_module
+
+    corrections = []
+    plain = subproblem_module.Subproblem.solve
+
+    def recorded(self, *args, **kwargs):
+        solution = plain(self, *args, **kwargs)
+        if kwargs.get("correction") is not None:
+            corrections.append((float(np.max(np.abs(kwargs["correction"][0]))), solution.solved))
+        return solution
+
+    monkeypatch.setattr(subproblem_module.Subproblem, "solve", recorded)
+    guarded = seqcvx.solve(references.make_problem("robot_arm", 100))
+    tried = list(corrections)
+    corrections.clear()
+    monkeypatch.setattr(seqcvx.iteration.solve, "CORRECTION_LIMIT", math.inf)
+    unguarded = seqcvx.solve(references.make_problem("robot_arm", 100))
+    assert guarded.success and unguarded.success
+    assert guarded.iterations == unguarded.iterations and guarded.cost == unguarded.cost
+    assert all(missed < 1e3 for missed, _ in tried)
+    far = [solved for missed, solved in corrections if missed > 1e3]
+    assert len(far) >= 3 and not any(far)  # the ones left out were never solved

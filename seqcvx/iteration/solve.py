@@ -65,6 +65,9 @@ PROBE_FRACTIONS = (1.0, 0.1, 0.01, 1e-3)
 #: unlengthened: 66 iterations, 50 with 1.2; the rest of the set unchanged but the ducted fan, 80 -> 79.)
 EXTRAPOLATE_RHO = 1.2
 EXTRAPOLATE = (2.0, 4.0, 8.0)
+#: A second-order correction is not tried where the linear models missed by more than this many times the step's
+#: length (scaled; see :meth:`_Solve.correct`).
+CORRECTION_LIMIT = 1e3
 #: The most chances to try a Newton step on the active set let pass after one that raised the merit (see
 #: :meth:`_Solve.newton`).
 NEWTON_WAIT = 8
@@ -865,10 +868,16 @@ class _Solve:
                 weight: float) -> tuple[SubproblemSolution, Reference] | None:
         """A second-order correction of a poor step: the subproblem again, its linear models' constant terms
         moved by what they missed at the trial point, so that the corrected point's defects are of higher
-        order (the remedy for the Maratos effect).  None if it cannot be solved, or no time is left for it."""
+        order (the remedy for the Maratos effect).  None if it cannot be solved, or no time is left for it, or
+        the linear models missed by more than :data:`CORRECTION_LIMIT` times the step's own length (scaled): what
+        they missed is then no second-order term to correct (the robot arm's trial flows at its longest horizon
+        missed by 1e23; PIQP spent its 250 iterations on each such program, 60 ms, and none was solved)."""
         if self.solver_time() <= 0:
             return None
         correction = linearisation_error(self.model, reference, candidate, new)
+        missed = max(float(np.max(np.abs(part), initial=0.0)) for part in correction)
+        if not missed <= CORRECTION_LIMIT * max(candidate.step, 1.0):
+            return None
         corrected = self.solve_subproblem(reference, weight, virtual=not exact_dynamics, correction=correction)
         if not corrected.solved:
             return None
