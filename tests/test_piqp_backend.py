@@ -173,9 +173,27 @@ def test_auto_falls_back_to_clarabel_on_a_subproblem_piqp_leaves_at_its_iteratio
     # car's optimum; the solver the user names is used alone.
     reference = seqcvx.solve(seqcvx.electric_car(50), solver="clarabel")
     monkeypatch.setattr(PIQPBackend, "MAX_ITERATIONS", 2)
+    monkeypatch.setattr(PIQPBackend, "BEFORE_FALLBACK", 2)
     fallen_back = seqcvx.solve(seqcvx.electric_car(50))
     assert fallen_back.success and fallen_back.solver == "piqp"
     assert fallen_back.cost == pytest.approx(reference.cost, rel=1e-9)
     alone = seqcvx.solve(seqcvx.electric_car(50), solver="piqp")
     assert alone.status is seqcvx.Status.SUBPROBLEM_FAILED
     assert "max_iterations" in alone.message
+
+
+def test_piqp_stops_sooner_where_a_fallback_takes_what_it_leaves(recorded):
+    # PIQP's own limit when it is alone (solver="piqp"), fewer iterations before "auto" hands the program to Clarabel.
+    from seqcvx.iteration.subproblem import Subproblem
+    from seqcvx.transcription.flow_model import FlowModel
+
+    problem = seqcvx.electric_car(20)
+    model = FlowModel(problem, "numpy")
+    auto = Subproblem(problem, model, solver="auto", virtual_weight=1e3)
+    alone = Subproblem(problem, model, solver="piqp", virtual_weight=1e3)
+    assert auto.choice.fallback == "clarabel" and auto.backend.max_iterations == PIQPBackend.BEFORE_FALLBACK == 100
+    assert not alone.choice.fallback and alone.backend.max_iterations == PIQPBackend.MAX_ITERATIONS == 250
+    capped = make_backend("piqp")
+    capped.max_iterations = 3
+    outcome = capped.solve(recorded["car"][1].program, accuracy=1e-8)
+    assert outcome.status == "max_iterations" and outcome.iterations == 3

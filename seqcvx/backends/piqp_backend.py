@@ -120,6 +120,12 @@ class PIQPBackend:
     PIQP has no time limit of its own: with a finite ``time_limit`` the back-end caps PIQP's
     iterations at as many as fit in the time left, at the speed of its previous solve (before
     the first, of its setup), and reports ``"time_limit"`` when that cap ends the solve.
+
+    Attributes
+    ----------
+    max_iterations : int
+        PIQP's iteration limit: :attr:`MAX_ITERATIONS`, or :attr:`BEFORE_FALLBACK` where another back-end takes
+        the programs this one leaves unsolved (set by its owner).
     """
 
     name = "piqp"
@@ -130,14 +136,19 @@ class PIQPBackend:
         "PIQP_DUAL_INFEASIBLE": "unbounded",
         "PIQP_NUMERICS": "numerical_error",
     }
-    #: PIQP's own iteration limit (its default), kept unless the time limit needs fewer.
+    #: PIQP's own iteration limit (its default), kept unless the time limit needs fewer ...
     MAX_ITERATIONS = 250
+    #: ... or another back-end takes the programs PIQP leaves unsolved: PIQP's solves of the test set's programs took
+    #: at most 78 iterations but one (179, the insurance model's, whose fallback reaches the same iterates), and the
+    #: attitude slew's 27 programs that PIQP never solved cost 250 iterations each (1.7 s of its 2.3 s).
+    BEFORE_FALLBACK = 100
     # The first program's scaling serves its updates (car N = 1000: 8 % faster, same optima on the test set).
     SETTINGS = dict(verbose=False, eps_abs=1e-9, eps_rel=1e-10, preconditioner_reuse_on_update=True)
 
     def __init__(self) -> None:
         import piqp
 
+        self.max_iterations = self.MAX_ITERATIONS
         self._piqp = piqp
         self._solver: Any = None
         self._split: _Split | None = None
@@ -178,7 +189,7 @@ class PIQPBackend:
             self._seconds_per_iteration = time.perf_counter() - start
         else:
             self._solver.update(**self._split.load(program))
-        iterations = self.MAX_ITERATIONS
+        iterations = self.max_iterations
         if math.isfinite(time_limit):
             left = time_limit - (time.perf_counter() - start)
             iterations = min(iterations, math.floor(left / self._seconds_per_iteration))
@@ -191,7 +202,7 @@ class PIQPBackend:
         elapsed = time.perf_counter() - start
         self._seconds_per_iteration = (time.perf_counter() - solving) / max(result.info.iter, 1)
         normalised = self.STATUS_MAP.get(status.name, f"error: {status.name}")
-        if normalised == "max_iterations" and iterations < self.MAX_ITERATIONS:
+        if normalised == "max_iterations" and iterations < self.max_iterations:
             normalised = "time_limit"
         if normalised not in SOLVED:
             return BackendSolution(normalised, None, elapsed, iterations=result.info.iter)

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..backends import SOLVED, BackendSolution, ConicProgram, choose_solver, make_backend
+from ..backends.piqp_backend import PIQPBackend
 from ..errors import SolverUnavailableError
 from ..problem.problem import Problem
 from ..transcription.discretize import Discretization
@@ -148,7 +149,7 @@ class Subproblem:
         self.model = model
         self.user = UserProgram(problem)
         self.choice = choose_solver(solver, [kind for kind, *_ in user_cones(self.user.form.dims)])
-        self.backend = make_backend(self.choice.name)
+        self.backend = self._primary()
         self._spare = self.backend  # the first program solved takes it; the others make their own
         self._fallbacks: dict[tuple, Any] = {}  # the fallback back-end's, by program pattern
         self.virtual_weight = float(virtual_weight)
@@ -359,7 +360,7 @@ class Subproblem:
         key = self._key(virtual, rows, curvature, radius)
         if key not in self._backends:
             spare, self._spare = self._spare, None
-            self._backends[key] = spare or make_backend(self.backend.name)
+            self._backends[key] = spare or self._primary()
         try:
             outcome = self._backends[key].solve(program, accuracy=accuracy, time_limit=time_limit)
         except SolverUnavailableError:
@@ -478,6 +479,14 @@ class Subproblem:
                                   multiplier=multiplier, curvature=quadratic, dynamics_multipliers=dynamics,
                                   rows_multipliers=rows_multipliers, z=z.copy(), y=duals,
                                   key=key, gradient=self._objective_gradient(layout, z, riccati))
+
+    def _primary(self) -> Any:
+        """A new back-end of the solver chosen; PIQP stopping at :attr:`PIQPBackend.BEFORE_FALLBACK` iterations
+        where a fallback takes the programs it leaves."""
+        backend = make_backend(self.choice.name)
+        if self.choice.fallback and isinstance(backend, PIQPBackend):
+            backend.max_iterations = PIQPBackend.BEFORE_FALLBACK
+        return backend
 
     def _fallback(self, key: tuple, program: ConicProgram, accuracy: float, time_limit: float,
                   failed: BackendSolution) -> BackendSolution:
