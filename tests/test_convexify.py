@@ -116,30 +116,40 @@ def test_the_users_quadratic_is_placed_in_the_first_block_holding_both_columns()
     assert all(part.size == 0 for part in empty)
 
 
-def test_the_generated_recursion_is_the_numpy_loops_to_rounding():
-    """The one-control recursion by CasADi (riccati_kernel) against the same recursion written with numpy, on
-    indefinite blocks where stages are lifted (mirrored) and others not."""
+@pytest.mark.parametrize("n_u", [1, 2, 3])
+def test_the_generated_recursion_is_the_numpy_loops_to_rounding(n_u):
+    """The recursion by CasADi (riccati_kernel, the smallest eigenvalue of M_uu and its inverse in closed form)
+    against the same recursion written with numpy (LAPACK's eigenvalues and solves), on indefinite blocks where
+    stages are lifted (mirrored) and others not."""
     from seqcvx.iteration.convexify import RELATIVE_FLOOR
     from seqcvx.iteration.riccati_kernel import riccati_kernel
 
-    rng = np.random.default_rng(7)
+    rng = np.random.default_rng(7 + n_u)
     N, n_xi = 40, 3
-    n_b = n_xi + 1
+    n_b = n_xi + n_u
     G = rng.standard_normal((N, n_b, n_b))
     G = G + G.transpose(0, 2, 1)
+    G[-1, n_xi:, n_xi:] = 2.0 * np.eye(n_u)  # the last stage's M_uu (P is zero there) a multiple of the identity
     E = 0.4 * rng.standard_normal((N, n_xi, n_b))
     floor, mirror = 1e-3, 0.5
     P = np.zeros((n_xi, n_xi))
     lifted, costs, lifts = np.empty_like(G), np.empty((N, n_xi, n_xi)), np.zeros(N)
     for k in range(N - 1, -1, -1):
         M = G[k] + E[k].T @ P @ E[k]
-        lowest, least = M[n_xi, n_xi], max(floor, RELATIVE_FLOOR * np.abs(M).max())
+        lowest, least = np.linalg.eigvalsh(M[n_xi:, n_xi:])[0], max(floor, RELATIVE_FLOOR * np.abs(M).max())
         if lowest < least:
             lifts[k] = max(least, -mirror * lowest) - lowest
-            M[n_xi, n_xi] += lifts[k]
-        P = M[:n_xi, :n_xi] - np.outer(M[:n_xi, n_xi], M[:n_xi, n_xi]) / M[n_xi, n_xi]
+            M[n_xi:, n_xi:] += lifts[k] * np.eye(n_u)
+        P = M[:n_xi, :n_xi] - M[:n_xi, n_xi:] @ np.linalg.solve(M[n_xi:, n_xi:], M[n_xi:, :n_xi])
         lifted[k], costs[k] = M, P
-    ours = riccati_kernel(n_xi, RELATIVE_FLOOR).recursion(G, E, floor, mirror)
+    ours = riccati_kernel(n_xi, RELATIVE_FLOOR, n_u).recursion(G, E, floor, mirror)
     assert 5 < np.count_nonzero(lifts) < N  # both branches taken
     for theirs, mine in zip((lifted, costs, lifts), ours, strict=True):
         assert np.max(np.abs(theirs - mine)) <= 1e-10 * (1.0 + np.max(np.abs(theirs)))
+
+
+def test_the_generated_recursion_takes_one_to_three_controls():
+    from seqcvx.iteration.riccati_kernel import RiccatiKernel
+
+    with pytest.raises(ValueError, match="'n_u' must be 1 to 3, got 4"):
+        RiccatiKernel(3, 1e-6, 4)

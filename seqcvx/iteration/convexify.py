@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .riccati_kernel import riccati_kernel
+from .riccati_kernel import MAX_CONTROLS, riccati_kernel
 
 __all__ = ["Convexified", "riccati_convexify", "RELATIVE_FLOOR", "GROWTH"]
 
@@ -187,11 +187,11 @@ def riccati_convexify(G: np.ndarray, A: np.ndarray, B: np.ndarray, n_u: int, flo
     Et = E.transpose(0, 2, 1).copy()
     P = cost_to_go[N]
     eye_u = np.eye(n_u)
-    if n_u == 1:  # the stage in closed form, generated and compiled (the same values to rounding)
+    if 1 <= n_u <= MAX_CONTROLS:  # the stage in closed form, generated and compiled (the same values to rounding)
         with np.errstate(over="ignore", invalid="ignore"):
-            blocks[:N], cost_to_go[:N], lift = riccati_kernel(n_xi, RELATIVE_FLOOR).recursion(blocks[:N], E, floor,
-                                                                                             mirror)
-        regularisation[:N, n_xi, n_xi] = lift
+            kernel = riccati_kernel(n_xi, RELATIVE_FLOOR, n_u)
+            blocks[:N], cost_to_go[:N], lift = kernel.recursion(blocks[:N], E, floor, mirror)
+        regularisation[:N, n_xi:, n_xi:] = lift[:, None, None] * eye_u
     else:
         with np.errstate(over="ignore", invalid="ignore"):  # a blow-up is reported below, stage named
             for k in range(N - 1, -1, -1):
