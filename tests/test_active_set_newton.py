@@ -204,3 +204,18 @@ def test_newton_points_far_outside_their_model_are_not_tried_again_at_once(monke
     assert waiting.iterations == eager.iterations
     assert waiting.cost == pytest.approx(eager.cost, rel=1e-9)
     assert waited <= sum(attempts) / 2  # 10 against 39 attempts
+
+
+def test_a_step_whose_model_held_at_the_floor_is_followed_by_a_newton_step(monkeypatch):
+    """The hanging chain's tail at the trust weight's floor has ρ near 1, its steps held short by the proximal term
+    alone: Newton steps from ρ >= 0.75 end it at IPOPT's optimum in 14 iterations, against 24 from ρ >= 1.2."""
+    from published import hanging_chain
+
+    ipopt = shooting_nlp.solve_shooting(hanging_chain.reference(100))
+    assert ipopt.success
+    result = seqcvx.solve(hanging_chain.problem(100))
+    assert result.success and result.cost == pytest.approx(ipopt.cost, rel=1e-9)
+    assert result.iterations <= 16
+    monkeypatch.setattr(solve_module, "NEWTON_RHO", 1.2)
+    later = seqcvx.solve(hanging_chain.problem(100))
+    assert later.success and later.iterations >= result.iterations + 6

@@ -38,11 +38,12 @@ def test_the_car_converges_at_a_kkt_point_in_six_iterations(car):
 
 
 def test_converged_needs_the_kkt_residual_below_its_tolerance(car):
-    strict = seqcvx.solve(seqcvx.electric_car(50), kkt_tol=1e-12, max_iterations=10)
-    # The car's residual bottoms out near 1e-8 (the convex solver's accuracy): never below 1e-12.
+    strict = seqcvx.solve(seqcvx.electric_car(50), kkt_tol=1e-15, max_iterations=10)
+    # The car's residual bottoms out at 2e-14 (a Newton step's multipliers; the convex solver's near 1e-8): never
+    # below 1e-15.
     assert not strict.success
     assert strict.status is seqcvx.Status.MAX_ITERATIONS
-    assert min(h.kkt for h in strict.history) > 1e-12
+    assert min(h.kkt for h in strict.history) > 1e-15
 
 
 @pytest.mark.parametrize("second_order", [True, False])

@@ -68,6 +68,12 @@ EXTRAPOLATE = (2.0, 4.0, 8.0)
 #: A second-order correction is not tried where the linear models missed by more than this many times the step's
 #: length (scaled; see :meth:`_Solve.correct`).
 CORRECTION_LIMIT = 1e3
+#: A step accepted at the trust weight's floor with ρ at least NEWTON_RHO is followed by a Newton step on its active set
+#: (see :meth:`_Solve.newton`): its model held, or understated the gain, and only the proximal term and the
+#: convexified curvature held it short.  (From ρ >= 1.2 alone: development 682, the electrical vehicle's tail linear
+#: at ρ = 1.00 with steps shrinking fourfold, 26 iterations, the hanging chain's 24; from 0.75: 669, 22 and 14,
+#: the tuned and validation parts as they were.)
+NEWTON_RHO = 0.75
 #: The most chances to try a Newton step on the active set let pass after one that raised the merit (see
 #: :meth:`_Solve.newton`).
 NEWTON_WAIT = 8
@@ -580,9 +586,10 @@ class _Solve:
                 if shorter is not None:
                     candidate, new, rho = shorter
                     accepted = True
-            if accepted and rho >= EXTRAPOLATE_RHO and exact_dynamics and not self.restoring \
+            if accepted and rho >= NEWTON_RHO and exact_dynamics and not self.restoring \
                     and weight <= settings.trust_bounds[0] * (1.0 + 1e-9):
-                candidate, new = self.newton(reference, candidate, self.extrapolate(reference, candidate, new))
+                lengthened = self.extrapolate(reference, candidate, new) if rho >= EXTRAPOLATE_RHO else (candidate, new)
+                candidate, new = self.newton(reference, candidate, lengthened)
             self.adapt_mirror(accepted, weight)
             # A step the hard trust region held back is small because of the box, not because the point is
             # stationary: the small-change guard does not count it (a step below step_tol still does).
@@ -916,8 +923,9 @@ class _Solve:
         second-order correction, where either lowers the merit below ``best``'s (the step taken so far, and the
         reference after it); else ``best``.
 
-        Called where :meth:`extrapolate` is: a step at the trust weight's floor that gained far more than its model
-        predicted was held short by the convexified curvature, not by the trust region.  The cart pendulum's
+        Called after a step at the trust weight's floor whose model held (ρ >= :data:`NEWTON_RHO`; from
+        ``EXTRAPOLATE_RHO`` on, after :meth:`extrapolate`): such a step was held short by the proximal term and the
+        convexified curvature, not by the trust region.  The cart pendulum's
         least-time tail: its reduced Hessian on the active set is positive definite with eigenvalues 1e-5 to 6e-4
         where the program's steps were 4e-3 long and the Newton step 0.6; that step's second-order defects
         (4e-5) cost the merit more than its gain until corrected.
