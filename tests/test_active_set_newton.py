@@ -155,19 +155,21 @@ def cart_ipopt():
     return solution.cost
 
 
-@pytest.mark.slow  # IPOPT's 157 iterations and seqcvx's 69 (4 s)
+@pytest.mark.slow  # IPOPT's 157 iterations and seqcvx's 60 (4 s)
 def test_the_cart_pendulums_least_time_converges_at_ipopts_optimum(cart_ipopt):
     result = seqcvx.solve(cart_pendulum.problem(100))
     assert result.success, result.message
     assert result.cost == pytest.approx(cart_ipopt, rel=1e-8)
 
 
-@pytest.mark.slow  # the cart pendulum's 100 iterations (2 s)
+@pytest.mark.slow  # the cart pendulum's 90-100 iterations (2 s)
 def test_without_the_newton_steps_the_cart_pendulum_ends_its_hundred_iterations_above_the_optimum(monkeypatch,
                                                                                                    cart_ipopt):
+    # (MAX_ITERATIONS at 2.7e-6 above IPOPT's optimum before the box about grown steps; with it, it stops after 91
+    # iterations 1.2e-6 above, its KKT residual below kkt_tol: the creeping tail either way.)
     monkeypatch.setattr(solve_module._Solve, "newton", lambda self, reference, candidate, best: best)
     result = seqcvx.solve(cart_pendulum.problem(100))
-    assert result.status is seqcvx.Status.MAX_ITERATIONS
+    assert result.iterations >= 85
     assert result.cost > cart_ipopt * (1.0 + 1e-6)
 
 

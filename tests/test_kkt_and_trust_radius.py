@@ -177,3 +177,25 @@ def test_no_second_order_correction_where_the_linear_models_missed_by_far_more_t
     assert all(missed < 1e3 for missed, _ in tried)
     far = [solved for missed, solved in corrections if missed > 1e3]
     assert len(far) >= 3 and not any(far)  # the ones left out were never solved
+
+
+def test_a_rejected_step_grown_far_beyond_the_last_accepted_one_is_boxed_near_it():
+    radius = TrustRadius()
+    radius.update(True, 0.98, 0.01)  # a good step of 0.01 ...
+    radius.update(False, -1.0, 0.03)  # ... a rejected one of three times that: the doubled weight shortens the next
+    assert radius.value == math.inf
+    radius.update(False, -300.0, 1.8)  # one 180 times as long: boxed to GROWN times the good step
+    assert radius.value == pytest.approx(TrustRadius.GROWN * 0.01)
+    radius.update(True, 0.9, 0.04)  # a good step under the box: EXPAND times it
+    assert radius.value == pytest.approx(TrustRadius.EXPAND * 0.04)
+
+
+def test_particle_steering_comes_back_to_its_models_reach_at_once(monkeypatch):
+    """After an exact model the weight falls tenfold and the next step grows 375-fold; boxed to four times the
+    last good step it is accepted at once instead of after eight rejections (COPS's 0.554577)."""
+    boxed = seqcvx.solve(seqcvx.models.particle_steering(100))
+    monkeypatch.setattr(TrustRadius, "GROWN", math.inf)
+    unboxed = seqcvx.solve(seqcvx.models.particle_steering(100))
+    assert boxed.success and unboxed.success
+    assert boxed.cost == pytest.approx(0.5545770239, rel=1e-8) and unboxed.cost == pytest.approx(boxed.cost, rel=1e-9)
+    assert boxed.iterations <= unboxed.iterations - 5  # 16 against 23

@@ -168,6 +168,10 @@ def test_the_electrical_vehicle_converges_at_ipopts_optimum_with_the_box_kept_af
 
 
 def test_dropping_the_box_after_good_steps_leaves_the_vehicle_unconverged_at_forty(monkeypatch):
+    # (Either the box kept after good steps or the box about a step grown beyond the last accepted one's reach
+    # stops its rejected exact-dynamics steps of 1e3 scaled units: 22 iterations with the second alone, 99 with
+    # neither, 20 with both.)
     monkeypatch.setattr(TrustRadius, "EXPAND", np.inf)  # Δ = inf × step: the box dropped, as before
+    monkeypatch.setattr(TrustRadius, "GROWN", np.inf)
     result = seqcvx.solve(electrical_vehicle.problem(100), max_iterations=40)
     assert result.status is seqcvx.Status.MAX_ITERATIONS

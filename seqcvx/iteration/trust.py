@@ -114,6 +114,12 @@ class TrustRadius:
     scaled units, rejected after every good step of 30 while the box was dropped on good steps: 55 iterations,
     26 with the box kept).  (Doubling Δ on such steps held the README's point mass to steps doubling from 3e-3
     for ten iterations, and it stopped 1e-4 short; a factor of 4 left the electric vehicle at MAX_ITERATIONS.)
+    A rejected step more than ``GROWN`` times the last accepted one (the weight had fallen tenfold after an exact
+    model and the next step grew 375-fold: particle steering's, rejected eight times while the doubled weight and
+    the halved box brought it back) sets ``Δ = GROWN ×`` that accepted step: the step returns to the region where
+    the model was last found good.  (Tuned / development / validation parts 328 / 669 / 248 -> 330 / 639 / 234
+    iterations: particle steering 23 -> 16, the insurance model 51 -> 42, quadrotor_ocp 44 -> 32, the hang glider
+    81 -> 67; but the 10 s pendulum 55 -> 64; with 8 instead of 4: 324 / 666 / 248; with 2: 350 / 657.)
 
     Attributes
     ----------
@@ -127,10 +133,13 @@ class TrustRadius:
     STALLED = 0.9
     #: A good step under the box leaves the next one this many times its length.
     EXPAND = 8.0
+    #: A rejected step longer than this many times the last accepted one leaves the next one at most that long.
+    GROWN = 4.0
 
     def __init__(self) -> None:
         self.value = math.inf
         self._rejected = math.nan  # the last step, if it was rejected
+        self._accepted = math.inf  # the last accepted step
 
     def update(self, accepted: bool, rho: float, step: float) -> None:
         """Adapt the radius to a judged step.
@@ -149,8 +158,11 @@ class TrustRadius:
         if not accepted:
             if math.isfinite(self.value) or step >= self.STALLED * self._rejected:
                 self.value = self.SHRINK * min(step, self.value)
+            if step > self.GROWN * self._accepted:
+                self.value = min(self.value, self.GROWN * self._accepted)
             self._rejected = step
             return
+        self._accepted = step
         self._rejected = math.nan
         if rho >= TrustWeight.GOOD:
             self.value = self.EXPAND * step if math.isfinite(self.value) else math.inf
