@@ -23,16 +23,17 @@ references = importlib.import_module("references")
 
 #: Issue 10's target for every problem ...
 TARGET = 40
-#: ... missed by two, which get their measured count plus a margin (the 10 s pendulum, 55 measured; the rocket
-#: landing, whose second-order cones Clarabel solves only to "almost" on the
+#: ... missed or nearly missed by three, which get their measured count plus a margin (Goddard's singular arc, 37 to
+#: 40 across runs with the Newton steps on the active set, its tail turning on the flows' last bits; the 10 s
+#: pendulum, 64 measured, 55 before the box about grown steps; the rocket landing, whose second-order cones Clarabel solves only to "almost" on the
 #: first subproblems, so that its count follows the flows' last bits: 25, 54, 70 and 39 iterations with the numpy
 #: engine's flows scaled by 1, 1 + 1e-15, 1 - 1e-15 and 1 + 3e-15, 47 with CasADi's, the same optimum each time).
-MISSED = {"pendulum 10 s, 2 Nm": 65, "rocket_landing": 75}
+MISSED = {"goddard_rocket": 45, "pendulum 10 s, 2 Nm": 72, "rocket_landing": 75}
 #: The cases run here: all but the largest cars.
 CASES = [case for case in problem_set.CASES if case.N <= 1000 and case.name != "car_between_nodes"
          or case.name == "car_between_nodes" and case.N == 100]
 #: The cases whose row takes 2 s or more on one core: IPOPT's 1130 iterations on the 8 s pendulum (19 s), the
-#: rocket landing (10 s), the robot arm, the Goddard rocket and the 10 s pendulum (55 iterations) (5-6 s each),
+#: rocket landing (10 s), the robot arm, the Goddard rocket and the 10 s pendulum (64 iterations) (5-6 s each),
 #: the car at N = 1000 and the car with a free gear ratio (2-2.5 s); not the car with its current bounded between the
 #: nodes (2.5 s), whose row the test of the limits between nodes needs.
 SLOW = {("pendulum 8 s, 3 Nm", 100), ("rocket_landing", 50), ("robot_arm", 100), ("goddard_rocket", 100),
