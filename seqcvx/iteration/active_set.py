@@ -158,16 +158,19 @@ def active_set_step(H: sp.csc_array, q: np.ndarray, A: sp.csc_array, b: np.ndarr
         active = equality | (inequality & ((slack <= SLACK_TOL * (1.0 + np.abs(b))) | (y > MULTIPLIER_TOL * scale)))
     else:
         active = start.active.copy()
-    symmetric = (H + H.T - sp.diags_array(H.diagonal())).tocsc()
+    upper = H.tocoo()  # the whole quadratic as triplets: the upper triangle, and its strict part mirrored
+    strict = upper.row != upper.col
+    quadratic = (np.concatenate([upper.row, upper.col[strict]]), np.concatenate([upper.col, upper.row[strict]]),
+                 np.concatenate([upper.data, upper.data[strict]]))
     rows_of = A.tocsr()
     system = start
     cut: tuple[np.ndarray, float] | None = None  # the last round's step, cut at its blocking row
     for _ in range(ROUNDS):
         if system is None or not np.array_equal(system.active, active):
-            system = _kkt_system(symmetric, rows_of, active)
+            system = _kkt_system(quadratic, rows_of, active)
         solution = None if system is None else system.solve(q, b)
         if solution is None:  # (the diagonal pivots did not hold: partial pivoting)
-            system = _kkt_system(symmetric, rows_of, active, pivoting=True)
+            system = _kkt_system(quadratic, rows_of, active, pivoting=True)
             solution = None if system is None else system.solve(q, b)
         if solution is None:
             return None
@@ -189,21 +192,29 @@ def active_set_step(H: sp.csc_array, q: np.ndarray, A: sp.csc_array, b: np.ndarr
     return ActiveSetStep(cut[0], None, cut[1], system)
 
 
-def _kkt_system(H: sp.csc_array, A: sp.csr_array, active: np.ndarray, *,
+def _kkt_system(quadratic: tuple[np.ndarray, np.ndarray, np.ndarray], A: sp.csr_array, active: np.ndarray, *,
                 pivoting: bool = False) -> KKTSystem | None:
-    """The KKT system of ``H`` (symmetric, shape (n, n)) on the rows ``active`` of ``A`` (shape (m, n)), factored with
-    :data:`REGULARISATION`; None where it is singular.
+    """The KKT system of the symmetric quadratic ``quadratic`` (its triplets: rows, columns, values, of shape (n, n))
+    on the rows ``active`` of ``A`` (shape (m, n)), factored with :data:`REGULARISATION`; None where it is singular.
 
-    Without ``pivoting`` the factorisation pivots on the diagonal in a symmetric ordering (SuperLU's symmetric mode:
-    the ducted fan's KKT matrices of 2000 rows in 1.4 ms and 26k entries, against 7 ms and 190k with threshold
-    pivoting, the refined solutions as accurate); with it, by partial pivoting.
+    The matrix is assembled from triplets once (its diagonal explicit, zeros included, so that the regularised
+    matrix is the same pattern with its diagonal moved).  Without ``pivoting`` the factorisation pivots on the
+    diagonal in a symmetric ordering (SuperLU's symmetric mode: the ducted fan's KKT matrices of 2000 rows in 1.4 ms
+    and 26k entries, against 7 ms and 190k with threshold pivoting, the refined solutions as accurate); with it, by
+    partial pivoting.
     """
-    n = H.shape[0]
-    A_active = A[np.flatnonzero(active)]
-    m = A_active.shape[0]
-    matrix = sp.block_array([[H, A_active.T], [A_active, None]], format="csc")
-    regularised = (matrix + sp.diags_array(np.concatenate([np.full(n, REGULARISATION),
-                                                           np.full(m, -REGULARISATION)]))).tocsc()
+    n = A.shape[1]
+    A_active = A[np.flatnonzero(active)].tocoo()
+    size = n + A_active.shape[0]
+    diagonal = np.arange(size)
+    rows = np.concatenate([quadratic[0], A_active.row + n, A_active.col, diagonal])
+    cols = np.concatenate([quadratic[1], A_active.col, A_active.row + n, diagonal])
+    values = np.concatenate([quadratic[2], A_active.data, A_active.data, np.zeros(size)])
+    matrix = sp.csc_array((values, (rows, cols)), shape=(size, size))
+    matrix.sum_duplicates()
+    on_diagonal = matrix.indices == np.repeat(diagonal, np.diff(matrix.indptr))
+    regularised = matrix.copy()
+    regularised.data[on_diagonal] += np.where(np.arange(size) < n, REGULARISATION, -REGULARISATION)
     options = {} if pivoting else {"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}
     try:
         return KKTSystem(active.copy(), matrix, spla.splu(regularised, **options))
