@@ -935,7 +935,7 @@ class _Solve:
         fan's rose from 55 times to below once over 36 iterations before one was taken: 1.3 s against 2.7 s, the
         same iterations.)"""
         found = best
-        if reference.curvature is None:
+        if reference.curvature is None or self.solver_time() <= 0:  # (its KKT solves count as the convex solver's)
             return found
         if self._newton_wait > 0:
             self._newton_wait -= 1
