@@ -590,6 +590,7 @@ class _Solve:
                     and weight <= settings.trust_bounds[0] * (1.0 + 1e-9):
                 lengthened = self.extrapolate(reference, candidate, new) if rho >= EXTRAPOLATE_RHO else (candidate, new)
                 candidate, new = self.newton(reference, candidate, lengthened)
+                self.subproblem.evaluate(candidate.x, candidate.w)  # (the user's values at the step taken)
             self.adapt_mirror(accepted, weight)
             # A step the hard trust region held back is small because of the box, not because the point is
             # stationary: the small-change guard does not count it (a step below step_tol still does).
@@ -896,7 +897,8 @@ class _Solve:
                     new: Reference) -> tuple[SubproblemSolution, Reference]:
         """A step accepted at the trust weight's floor whose merit fell far more than its model predicted,
         lengthened by the factors of ``EXTRAPOLATE`` while the merit keeps falling and the convex constraints
-        hold; the longest such (or the step itself) and the reference after it.
+        hold; the longest such (or the step itself) and the reference after it (the user's program left at the last
+        point tried: the caller sets it to the step taken).
 
         ρ ≈ 2 at the floor, step after step, says the merit is nearly linear along the step where the model
         curves: the ducted fan's and Goddard's singular tails, whose steps shrank by 12 % an iteration."""
@@ -906,22 +908,21 @@ class _Solve:
                 break
             x = reference.x + factor * (candidate.x - reference.x)
             w = reference.w + factor * (candidate.w - reference.w)
-            cost, violation = self.subproblem.evaluate(x, w)
-            if violation > CONVEX_SLACK * (1.0 + abs(cost)):
+            if not self._meets_convex(x, w):
                 break
             longer = shortened(reference, candidate, factor, self.model, self.subproblem.evaluate)
             after = self.trial(longer)
             if after is None or after.merit >= best[1].merit:
                 break
             best = (longer, after)
-        self.subproblem.evaluate(best[0].x, best[0].w)  # (the user's values at the step taken, as after a solve)
         return best
 
     def newton(self, reference: Reference, candidate: SubproblemSolution,
                best: tuple[SubproblemSolution, Reference]) -> tuple[SubproblemSolution, Reference]:
         """The Newton step on the active set of ``candidate``'s program (:meth:`Subproblem.active_set_step`), and its
         second-order correction, where either lowers the merit below ``best``'s (the step taken so far, and the
-        reference after it); else ``best``.
+        reference after it); else ``best`` (the user's program left at the last point tried, as in
+        :meth:`extrapolate`).
 
         Called after a step at the trust weight's floor whose model held (ρ >= :data:`NEWTON_RHO`; from
         ``EXTRAPOLATE_RHO`` on, after :meth:`extrapolate`): such a step was held short by the proximal term and the
@@ -953,8 +954,7 @@ class _Solve:
             if found_step is None:
                 break
             step, system = found_step
-            cost, violation = self.subproblem.evaluate(step.x, step.w)
-            after = self.trial(step) if violation <= CONVEX_SLACK * (1.0 + abs(cost)) else None
+            after = self.trial(step) if self._meets_convex(step.x, step.w) else None
             if after is None:
                 break
             newton_best = min(newton_best, after.merit)
@@ -964,8 +964,13 @@ class _Solve:
         if found is best and math.isfinite(newton_best):
             rise = (newton_best - reference.merit) / max(abs(reference.merit - best[1].merit), 1e-300)
             self._newton_wait = min(NEWTON_WAIT, int(math.log2(rise))) if rise >= 2.0 else 0
-        self.subproblem.evaluate(found[0].x, found[0].w)  # (the user's values at the step taken)
         return found
+
+    def _meets_convex(self, x: np.ndarray, w: np.ndarray) -> bool:
+        """Whether ``(x, w)`` meets the convex constraints and bounds to ``CONVEX_SLACK`` (relative to 1 + |cost|), the
+        user's program left at it."""
+        cost, violation = self.subproblem.evaluate(x, w)
+        return violation <= CONVEX_SLACK * (1.0 + abs(cost))
 
     def backtrack(self, reference: Reference,
                   candidate: SubproblemSolution) -> tuple[SubproblemSolution, Reference, float] | None:

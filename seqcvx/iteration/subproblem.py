@@ -269,9 +269,7 @@ class Subproblem:
                 layout.P.data[:] = 0.0
                 quadratic, linear_part = layout.node_quadratic
                 q = layout.q_user + linear_part + quadratic @ reference
-            # ½ (z - r)ᵀ H (z - r) + gᵀ (z - r) = ½ zᵀ H z - (H r - g)ᵀ z + const, block by block
-            np.add.at(layout.P.data, layout.H_pos, blocks[layout.H_mask])
-            np.add.at(q, layout.block_cols, linear_terms - np.einsum("bij,bj->bi", blocks, block_steps(xs, ws)))
+            _add_blocks(layout, layout.P.data, q, blocks, linear_terms, xs, ws)
         if weights is not None and squared:  # ½ Σ weight × value², on the diagonal (ν⁺, ν⁻, then the buffers)
             if layout.nu is not None:
                 q[layout.nu[0]] = q[layout.nu[1]] = 0.0
@@ -426,11 +424,9 @@ class Subproblem:
         self._write_rows(layout, x, w, linear, rows, correction, math.inf)
         P = layout.P.copy()
         P.data[:] = objective_weight * layout.P_user
-        np.add.at(P.data, layout.H_pos, curvature.raw[layout.H_mask])
         q = layout.q_user.copy()
         q[: self.user.form.width] *= objective_weight
-        steps = block_steps(x / self.model.x_scale, w / self.model.w_scale)
-        np.add.at(q, layout.block_cols, -np.einsum("bij,bj->bi", curvature.raw, steps))
+        _add_blocks(layout, P.data, q, curvature.raw, 0.0, x / self.model.x_scale, w / self.model.w_scale)
         q[layout.buffers] = weights[1]
         ignored = np.zeros(layout.b.size, dtype=bool)
         ignored[layout.box_rows] = True
@@ -585,6 +581,15 @@ class Subproblem:
         """Which fixed-pattern program: with virtual control or not, how many elastic rows, curved or not, with a
         hard trust region or not."""
         return (virtual, 0 if rows is None else rows.value.size, curvature is not None, math.isfinite(radius))
+
+
+def _add_blocks(layout: Layout, P_data: np.ndarray, q: np.ndarray, blocks: np.ndarray, linear_terms: Any,
+                xs: np.ndarray, ws: np.ndarray) -> None:
+    """Add the curvature ``blocks`` (N + 1, n_b, n_b) about the reference ``(xs, ws)`` (scaled) with their
+    ``linear_terms`` (N + 1, n_b, or 0) to the values ``P_data`` of a matrix of ``layout``'s ``P`` pattern and to ``q``:
+    ``½ (z - r)ᵀ H (z - r) + gᵀ (z - r) = ½ zᵀ H z - (H r - g)ᵀ z + const``, block by block."""
+    np.add.at(P_data, layout.H_pos, blocks[layout.H_mask])
+    np.add.at(q, layout.block_cols, linear_terms - np.einsum("bij,bj->bi", blocks, block_steps(xs, ws)))
 
 
 def _write_linear_rows(layout: Layout, data: np.ndarray, A_hat: np.ndarray, B_hat: np.ndarray,
