@@ -61,3 +61,21 @@ def test_simulate_rejects_an_unknown_method():
     problem = seqcvx.electric_car(10)
     with pytest.raises(seqcvx.ProblemDefinitionError, match="'method' must be one of"):
         seqcvx.simulate(problem, seqcvx.seed_pulse(10), method="euler")
+
+
+def test_the_engine_only_steers_the_shooting_the_states_are_dop853s():
+    """CasADi's Jacobians in place of complex step at every Runge-Kutta stage (the Van der Pol oscillator has no
+    analytic ones) steer the Newton shooting to the same DOP853 trajectory, to its tolerance, from the nodes of a
+    solution and from none."""
+    problem = seqcvx.van_der_pol(N=40)
+    result = seqcvx.solve(problem)
+    assert result.success
+    for nodes in (result.x, None):
+        by_numpy = seqcvx.simulate(problem, result.u, x_nodes=nodes)
+        by_casadi = seqcvx.simulate(problem, result.u, x_nodes=nodes, engine="casadi")
+        assert np.max(np.abs(by_casadi.x - by_numpy.x) / problem.x_scale) < 1e-9
+        assert np.max(np.abs(by_casadi.x_fine - by_numpy.x_fine) / problem.x_scale) < 1e-9
+    assert result.simulation.max_node_error < 1e-6  # solve's own, steered by its CasADi engine
+    np.testing.assert_allclose(result.simulation.x, by_numpy.x, rtol=0, atol=1e-9)
+    with pytest.raises(seqcvx.ProblemDefinitionError, match="'engine' must be one of"):
+        seqcvx.simulate(problem, result.u, engine="jax")

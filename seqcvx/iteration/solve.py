@@ -1035,7 +1035,8 @@ class _Solve:
             samples = DENSE_SAMPLES if self.problem.between_nodes else 10
             with _annotate("seqcvx: raised while re-simulating the iterate"):
                 simulation = simulate(self.problem, u, x_nodes=reference.x, samples=samples,
-                                      final_time=None if T is None else T[0], parameters=None if p is None else p[0])
+                                      final_time=None if T is None else T[0], parameters=None if p is None else p[0],
+                                      engine=self.model.engine.name)  # (the one built: numpy where it fell back)
             self._dense = (reference.w, simulation)
         return self._dense[1]
 

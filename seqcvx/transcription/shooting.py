@@ -53,21 +53,22 @@ def _dop853_step(model: FlowModel, x: np.ndarray, w: np.ndarray, h: float,
     evaluations of the dynamics).
     """
     k = np.empty(((_EXTENDED if dense else _STAGES),) + x.shape)
+    flat = k.reshape(k.shape[0], -1)  # (stages, K n_x): the stages' combinations as matrix products
     k[0] = model.f(x, w)
     for s in range(1, _STAGES):
-        k[s] = model.f(x + h * np.tensordot(_A[s, :s], k[:s], axes=1), w)
-    end = x + h * np.tensordot(_B, k[:_STAGES], axes=1)
+        k[s] = model.f(x + h * (_A[s, :s] @ flat[:s]).reshape(x.shape), w)
+    end = x + h * (_B @ flat[:_STAGES]).reshape(x.shape)
     if not dense:
         return end, None
     k[_STAGES] = model.f(end, w)
     for s in range(_STAGES + 1, _EXTENDED):
-        k[s] = model.f(x + h * np.tensordot(_A[s, :s], k[:s], axes=1), w)
+        k[s] = model.f(x + h * (_A[s, :s] @ flat[:s]).reshape(x.shape), w)
     change = end - x
     F = np.empty((_dop853.INTERPOLATOR_POWER,) + x.shape)
     F[0] = change
     F[1] = h * k[0] - change
     F[2] = 2.0 * change - h * (k[_STAGES] + k[0])
-    F[3:] = h * np.tensordot(_D, k, axes=1)
+    F[3:] = h * (_D @ flat).reshape((_D.shape[0],) + x.shape)
     return end, F
 
 

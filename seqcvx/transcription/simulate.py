@@ -10,6 +10,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import ProblemDefinitionError
+from ..evaluation.engine import ENGINES, EngineChoice
 from ..problem.clock import with_clock
 from ..problem.phases import Phases, stacked_problem
 from ..problem.problem import Problem
@@ -247,6 +248,7 @@ def simulate(
     atol: float = 1e-12,
     samples: int = 10,
     method: str = "shooting",
+    engine: EngineChoice = "numpy",
 ) -> Simulation:
     """Re-simulate the nonlinear dynamics from ``x0`` under ZOH controls.
 
@@ -282,6 +284,11 @@ def simulate(
     method : {"shooting", "sequential"}
         Batched Newton shooting (falling back to ``"sequential"``), or ``solve_ivp``
         interval by interval.
+    engine : {"numpy", "auto", "casadi"}
+        What evaluates the Jacobians of the transcription's flow that steer Newton shooting (see
+        :func:`~seqcvx.solve`'s ``engine``).  They only steer it: the states come from DOP853 on ``dynamics``
+        whichever engine, to the same tolerances.  ``solve`` passes its own, already built (the numpy engine's
+        complex step at every Runge-Kutta stage took 6 ms of the minimum-time double integrator's 26 ms solve).
 
     Returns
     -------
@@ -300,7 +307,7 @@ def simulate(
     if getattr(problem, "time_varying", False):  # the same problem with a clock state, seen without it
         T = check_final_time(problem, final_time)
         clocked = simulate(problem.clocked, u, final_time=final_time, parameters=parameters, rtol=rtol, atol=atol,
-                           samples=samples, method=method,
+                           samples=samples, method=method, engine=engine,
                            x_nodes=None if x_nodes is None else with_clock(_nodes(problem, x_nodes),
                                                                            problem.node_times(T)))
         return without_clock(clocked, problem.n_x)
@@ -315,7 +322,9 @@ def simulate(
         raise ProblemDefinitionError(f"'method' must be one of {SIMULATION_METHODS}, got {method!r}.")
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ProblemDefinitionError(f"'samples' must be an integer >= 1, got {samples!r}.")
-    model = FlowModel(problem)
+    if engine not in ENGINES:
+        raise ProblemDefinitionError(f"'engine' must be one of {ENGINES}, got {engine!r}.")
+    model = FlowModel(problem, engine)
     w = model.controls(u, p, T)
     t = problem.node_times(T)
     shot = None
