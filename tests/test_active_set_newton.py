@@ -130,6 +130,26 @@ def test_a_step_still_blocked_after_its_rounds_is_cut_at_the_blocking_row(monkey
     assert step.fraction == pytest.approx(1.0 / 3.0) and step.y is None
 
 
+def test_a_chain_of_rows_that_block_one_after_another_joins_over_the_rounds(monkeypatch):
+    # min ½ |z|² - t·z with t = (1, 2, ..., 7) under z_i <= 1, from the origin: the Newton step to t breaks all
+    # seven bounds and each round's ratio test blocks at the one with the largest t left (fractions 1/7, 1/6,
+    # 1/5 ... of the remaining way), so the rows join one per round.  Seven rounds reach the KKT point
+    # (1, ..., 1) with the multipliers t - 1; fewer leave the step cut (as Goddard's singular arc's were).
+    n = 7
+    t = np.arange(1.0, n + 1.0)
+    args = (sp.csc_array(np.eye(n)), -t, sp.csc_array(np.eye(n)), np.ones(n), [("nonneg", n)], np.zeros(n),
+            np.zeros(n), np.zeros(n, dtype=bool))
+    step = active_set_step(*args)
+    assert active_set_module.ROUNDS >= n
+    np.testing.assert_allclose(step.z, np.ones(n), atol=1e-12)
+    np.testing.assert_allclose(step.y, t - 1.0, atol=1e-9)
+    assert step.fraction == 1.0
+    monkeypatch.setattr(active_set_module, "ROUNDS", 4)
+    cut = active_set_step(*args)  # the fourth round holds z7, z6, z5 at 1 and is blocked by z4 <= 1 on its way
+    assert cut.y is None and cut.fraction == pytest.approx(0.25)
+    np.testing.assert_allclose(cut.z, 0.25 * np.array([1.0, 2.0, 3.0, 4.0, 1.0, 1.0, 1.0]), atol=1e-12)
+
+
 def test_a_row_it_ignores_is_neither_active_nor_enforced():
     A = sp.csc_array(np.array([[1.0, 0.0], [0.0, 1.0]]))
     step = active_set_step(sp.csc_array(np.eye(2)), np.array([-4.0, -4.0]), A, np.array([1.0, 2.0]),
@@ -180,7 +200,8 @@ def test_goddards_singular_tail_is_shorter_with_the_newton_steps(monkeypatch):
     without = seqcvx.solve(references.make_problem("goddard_rocket", 100))
     assert with_newton.success and without.success
     assert with_newton.cost <= without.cost + 1e-9  # the same optimum or lower (-1.0128369 against -1.0128362)
-    assert with_newton.iterations <= without.iterations - 10  # 37 against 50
+    assert with_newton.iterations <= 30  # issue 18's target for Goddard (22; 39 with 4 rounds; 50 without)
+    assert with_newton.iterations <= without.iterations - 20
 
 
 @pytest.mark.slow  # the ducted fan twice (3-5 s)

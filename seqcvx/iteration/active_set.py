@@ -26,8 +26,12 @@ import scipy.sparse.linalg as spla
 
 __all__ = ["ActiveSetStep", "KKTSystem", "active_set_step", "ROUNDS", "MIN_FRACTION", "REGULARISATION"]
 
-#: Most KKT solves of one step (each after the active set changed).
-ROUNDS = 4
+#: Most KKT solves of one step (each after the active set changed).  The blocking rows of a singular arc join a few
+#: at a time, the cut fraction growing round by round (Goddard's: 0.012, 0.042, 0.11, 0.32 ...): with 4, 16 of its
+#: 28 steps were cut below MIN_FRACTION and not taken, 39 iterations; with 8, 22 (the tuned / development /
+#: validation parts 330 / 639 / 234 -> 313 / 638 / 232 iterations, nothing else changed; 6: Goddard 24, 12 and 16:
+#: 23).  Joining every broken row at once instead of the first to block: Goddard 50, the cart pendulum 60 -> 67.
+ROUNDS = 8
 #: A step cut to less than this fraction of its way by a blocking row is not taken (None).
 MIN_FRACTION = 0.1
 #: The KKT matrix's diagonal regularisation (+ on the variables, - on the rows): rank-deficient active rows
