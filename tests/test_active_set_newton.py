@@ -150,6 +150,38 @@ def test_a_chain_of_rows_that_block_one_after_another_joins_over_the_rounds(monk
     np.testing.assert_allclose(cut.z, 0.25 * np.array([1.0, 2.0, 3.0, 4.0, 1.0, 1.0, 1.0]), atol=1e-12)
 
 
+def test_rows_bordered_onto_a_factorisation_solve_the_system_factored_whole():
+    # An indefinite quadratic on random rows: the KKT system on 3 rows, then with 4 more bordered onto its
+    # factorisation (the Schur complement), against the system on all 7 factored whole.
+    rng = np.random.default_rng(11)
+    n, m = 9, 7
+    M = rng.normal(size=(n, n))
+    H = M + M.T
+    A = sp.csr_array(rng.normal(size=(m, n)))
+    upper = sp.coo_array(np.triu(H))
+    strict = upper.row != upper.col
+    quadratic = (np.concatenate([upper.row, upper.col[strict]]), np.concatenate([upper.col, upper.row[strict]]),
+                 np.concatenate([upper.data, upper.data[strict]]))
+    first = np.zeros(m, dtype=bool)
+    first[[0, 3, 5]] = True
+    base = active_set_module._kkt_system(quadratic, A, first)
+    every = np.ones(m, dtype=bool)
+    bordered = active_set_module._kkt_system(quadratic, A, every, base=base)
+    whole = active_set_module._kkt_system(quadratic, A, every)
+    assert isinstance(bordered.factor, active_set_module.BorderedFactor) and bordered.root is base
+    assert not isinstance(whole.factor, active_set_module.BorderedFactor)
+    np.testing.assert_array_equal(bordered.rows, [0, 3, 5, 1, 2, 4, 6])
+    q, b = rng.normal(size=n), rng.normal(size=m)
+    z_b, y_b = bordered.solve(q, b)
+    z_w, y_w = whole.solve(q, b)
+    np.testing.assert_allclose(z_b, z_w, rtol=1e-9, atol=1e-10)
+    y_of_b, y_of_w = np.zeros(m), np.zeros(m)
+    y_of_b[bordered.rows], y_of_w[whole.rows] = y_b, y_w
+    np.testing.assert_allclose(y_of_b, y_of_w, rtol=1e-9, atol=1e-10)
+    np.testing.assert_allclose(H @ z_b + A.T @ y_of_b, -q, atol=1e-9)  # the KKT conditions themselves
+    np.testing.assert_allclose(A @ z_b, b, atol=1e-9)
+
+
 def test_a_row_it_ignores_is_neither_active_nor_enforced():
     A = sp.csc_array(np.array([[1.0, 0.0], [0.0, 1.0]]))
     step = active_set_step(sp.csc_array(np.eye(2)), np.array([-4.0, -4.0]), A, np.array([1.0, 2.0]),

@@ -18,13 +18,16 @@ cones must be zero and non-negative ones (a QP).
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["ActiveSetStep", "KKTSystem", "active_set_step", "ROUNDS", "MIN_FRACTION", "REGULARISATION"]
+__all__ = ["ActiveSetStep", "BorderedFactor", "BorderedMatrix", "KKTSystem", "active_set_step", "ROUNDS",
+           "MIN_FRACTION", "REGULARISATION", "BORDER"]
 
 #: Most KKT solves of one step (each after the active set changed).  The blocking rows of a singular arc join a few
 #: at a time, the cut fraction growing round by round (Goddard's: 0.012, 0.042, 0.11, 0.32 ...): with 4, 16 of its
@@ -37,6 +40,8 @@ MIN_FRACTION = 0.1
 #: The KKT matrix's diagonal regularisation (+ on the variables, - on the rows): rank-deficient active rows
 #: (a bound and a user's row on the same variable) still factor.
 REGULARISATION = 1e-10
+#: Most rows bordered onto a factorisation before the KKT matrix is factored whole again.
+BORDER = 64
 #: Rounds of iterative refinement of each KKT solve against the unregularised matrix.
 REFINEMENTS = 2
 #: A KKT solution is kept where it meets its system to this, relative to ``max(1, |rhs|)``.
@@ -47,6 +52,78 @@ SLACK_TOL = 1e-9
 MULTIPLIER_TOL = 1e-8
 
 
+class BorderedFactor:
+    """A regularised KKT factorisation bordered by rows that joined the active set since it was factored.
+
+    With ``K₀`` the factored matrix and ``E = [C, 0]`` the joined rows ``C`` (k of them) padded to its size, the
+    regularised system ``[[K₀, Eᵀ], [E, -δI]]`` is solved through the Schur complement ``E K₀⁻¹ Eᵀ + δI``
+    (k × k, dense): one solve with ``K₀``'s factors and one with the Schur complement's instead of a
+    factorisation of the whole.
+
+    Parameters
+    ----------
+    base : scipy.sparse.linalg.SuperLU
+        ``K₀``'s factorisation, shape (s, s).
+    border : scipy.sparse.csr_array, shape (k, n)
+        The joined rows ``C`` (over the n variables, the first n of the s unknowns).
+
+    Attributes
+    ----------
+    border : scipy.sparse.csr_array, shape (k, s)
+        ``E``.
+    finite : bool
+        Whether the Schur complement's factors are finite (a singular one gives solutions the refinement rejects).
+    """
+
+    def __init__(self, base: spla.SuperLU, border: sp.csr_array) -> None:
+        self.base = base
+        self.size = base.shape[0]
+        self.border = sp.csr_array((border.data, border.indices, border.indptr), shape=(border.shape[0], self.size))
+        self.within = np.asarray(base.solve(self.border.T.toarray()))  # K₀⁻¹ Eᵀ, shape (s, k)
+        schur = self.border @ self.within + REGULARISATION * np.eye(border.shape[0])  # (the rows' -δ moved across)
+        with warnings.catch_warnings():  # (a singular one leaves its solutions to the refinement's check)
+            warnings.simplefilter("ignore", scipy.linalg.LinAlgWarning)
+            self.schur = scipy.linalg.lu_factor(schur, check_finite=False)
+        self.finite = bool(np.all(np.isfinite(self.schur[0])))
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """The regularised system's solution for ``rhs``.
+
+        Parameters
+        ----------
+        rhs : ndarray, shape (s + k,) or (s + k, r)
+            The right-hand side(s): the base system's rows, then the joined rows'.
+
+        Returns
+        -------
+        ndarray, shape of ``rhs``
+            The unknowns in the same order.
+        """
+        first = np.asarray(self.base.solve(rhs[: self.size]))
+        joined = scipy.linalg.lu_solve(self.schur, self.border @ first - rhs[self.size:], check_finite=False)
+        return np.concatenate([first - self.within @ joined, joined])
+
+
+class BorderedMatrix:
+    """``[[M₀, Eᵀ], [E, 0]]`` as a product only: the unregularised KKT matrix of a :class:`BorderedFactor`.
+
+    Parameters
+    ----------
+    base : scipy.sparse.csc_array, shape (s, s)
+        ``M₀``.
+    border : scipy.sparse.csr_array, shape (k, s)
+        ``E``.
+    """
+
+    def __init__(self, base: sp.csc_array, border: sp.csr_array) -> None:
+        self.base, self.border, self.border_t = base, border, border.T.tocsr()
+        self.shape = (base.shape[0] + border.shape[0],) * 2
+
+    def __matmul__(self, x: np.ndarray) -> np.ndarray:
+        size = self.base.shape[0]
+        return np.concatenate([self.base @ x[:size] + self.border_t @ x[size:], self.border @ x[:size]])
+
+
 @dataclass(frozen=True)
 class KKTSystem:
     """A factored KKT matrix of the quadratic on one set of active rows, for further right-hand sides.
@@ -55,15 +132,21 @@ class KKTSystem:
     ----------
     active : ndarray of bool, shape (m,)
         The rows it holds as equalities.
-    matrix : scipy.sparse.csc_array, shape (n + m_a, n + m_a)
+    rows : ndarray of int, shape (m_a,)
+        Those rows in the order of the matrix's multipliers (a bordered factorisation's joined rows last).
+    matrix : scipy.sparse.csc_array or BorderedMatrix, shape (n + m_a, n + m_a)
         ``[[H, A_aᵀ], [A_a, 0]]`` unregularised (the refinement's residuals are taken against it).
-    factor : scipy.sparse.linalg.SuperLU
+    factor : scipy.sparse.linalg.SuperLU or BorderedFactor
         Its regularised factorisation.
+    root : KKTSystem or None
+        The system factored whole that ``factor`` borders (None: this one is).
     """
 
     active: np.ndarray
-    matrix: sp.csc_array
-    factor: spla.SuperLU = field(repr=False)
+    rows: np.ndarray
+    matrix: sp.csc_array | BorderedMatrix
+    factor: spla.SuperLU | BorderedFactor = field(repr=False)
+    root: KKTSystem | None = field(default=None, repr=False)
 
     def solve(self, q: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """``(z, y)`` with ``H z + A_aᵀ y = -q``, ``A_a z = b_a`` (``b`` of all m rows), refined :data:`REFINEMENTS`
@@ -79,9 +162,9 @@ class KKTSystem:
         Returns
         -------
         (ndarray, ndarray) or None
-            The variables, shape (n,), and the active rows' multipliers, shape (m_a,).
+            The variables, shape (n,), and the active rows' multipliers, shape (m_a,), in the order of ``rows``.
         """
-        rhs = np.concatenate([-q, b[self.active]])
+        rhs = np.concatenate([-q, b[self.rows]])
         with np.errstate(all="ignore"):
             solution = self.factor.solve(rhs)
             for _ in range(REFINEMENTS):  # the regularisation's error taken out where the system has a solution
@@ -171,8 +254,11 @@ def active_set_step(H: sp.csc_array, q: np.ndarray, A: sp.csc_array, b: np.ndarr
     cut: tuple[np.ndarray, float] | None = None  # the last round's step, cut at its blocking row
     for _ in range(ROUNDS):
         if system is None or not np.array_equal(system.active, active):
-            system = _kkt_system(quadratic, rows_of, active)
+            system = _kkt_system(quadratic, rows_of, active, base=system)
         solution = None if system is None else system.solve(q, b)
+        if solution is None and system is not None and system.root is not None:  # the border failed: factor whole
+            system = _kkt_system(quadratic, rows_of, active)
+            solution = None if system is None else system.solve(q, b)
         if solution is None:  # (the diagonal pivots did not hold: partial pivoting)
             system = _kkt_system(quadratic, rows_of, active, pivoting=True)
             solution = None if system is None else system.solve(q, b)
@@ -180,7 +266,7 @@ def active_set_step(H: sp.csc_array, q: np.ndarray, A: sp.csc_array, b: np.ndarr
             return None
         z_new, multipliers = solution
         y_new = np.zeros(b.size)
-        y_new[active] = multipliers
+        y_new[system.rows] = multipliers
         slack_new = b - A @ z_new
         broken = inequality & ~active & (slack_new < 0.0)
         if not np.any(broken):
@@ -197,7 +283,7 @@ def active_set_step(H: sp.csc_array, q: np.ndarray, A: sp.csc_array, b: np.ndarr
 
 
 def _kkt_system(quadratic: tuple[np.ndarray, np.ndarray, np.ndarray], A: sp.csr_array, active: np.ndarray, *,
-                pivoting: bool = False) -> KKTSystem | None:
+                pivoting: bool = False, base: KKTSystem | None = None) -> KKTSystem | None:
     """The KKT system of the symmetric quadratic ``quadratic`` (its triplets: rows, columns, values, of shape (n, n))
     on the rows ``active`` of ``A`` (shape (m, n)), factored with :data:`REGULARISATION`; None where it is singular.
 
@@ -205,22 +291,43 @@ def _kkt_system(quadratic: tuple[np.ndarray, np.ndarray, np.ndarray], A: sp.csr_
     matrix is the same pattern with its diagonal moved).  Without ``pivoting`` the factorisation pivots on the
     diagonal in a symmetric ordering (SuperLU's symmetric mode: the ducted fan's KKT matrices of 2000 rows in 1.4 ms
     and 26k entries, against 7 ms and 190k with threshold pivoting, the refined solutions as accurate); with it, by
-    partial pivoting.
+    partial pivoting.  Given the ``base`` system of a subset of ``active`` (the round before, whose blocking rows
+    have joined), at most :data:`BORDER` rows in all are bordered onto its factorisation (:class:`BorderedFactor`)
+    instead (the cart pendulum's 200 factorisations in 40 steps took half its Newton steps' time).
     """
     n = A.shape[1]
-    A_active = A[np.flatnonzero(active)].tocoo()
-    size = n + A_active.shape[0]
-    diagonal = np.arange(size)
-    rows = np.concatenate([quadratic[0], A_active.row + n, A_active.col, diagonal])
-    cols = np.concatenate([quadratic[1], A_active.col, A_active.row + n, diagonal])
-    values = np.concatenate([quadratic[2], A_active.data, A_active.data, np.zeros(size)])
-    matrix = sp.csc_array((values, (rows, cols)), shape=(size, size))
-    matrix.sum_duplicates()
-    on_diagonal = matrix.indices == np.repeat(diagonal, np.diff(matrix.indptr))
+    root = None if base is None else base.root or base
+    if root is not None and not pivoting and np.all(active[root.active]):
+        joined = np.flatnonzero(active & ~root.active)
+        if joined.size <= BORDER:
+            factor = BorderedFactor(root.factor, A[joined])
+            if factor.finite:
+                return KKTSystem(active.copy(), np.concatenate([root.rows, joined]),
+                                 BorderedMatrix(root.matrix, factor.border), factor, root)
+    rows = np.flatnonzero(active)
+    matrix = _kkt_matrix(quadratic, A, rows)
+    size = matrix.shape[0]
+    on_diagonal = matrix.indices == np.repeat(np.arange(size), np.diff(matrix.indptr))
     regularised = matrix.copy()
     regularised.data[on_diagonal] += np.where(np.arange(size) < n, REGULARISATION, -REGULARISATION)
     options = {} if pivoting else {"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}
     try:
-        return KKTSystem(active.copy(), matrix, spla.splu(regularised, **options))
+        return KKTSystem(active.copy(), rows, matrix, spla.splu(regularised, **options))
     except RuntimeError:  # (singular)
         return None
+
+
+def _kkt_matrix(quadratic: tuple[np.ndarray, np.ndarray, np.ndarray], A: sp.csr_array,
+                rows: np.ndarray) -> sp.csc_array:
+    """``[[H, A_aᵀ], [A_a, 0]]`` with the rows ``rows`` of ``A`` in that order, its diagonal explicit (zeros
+    included), unregularised."""
+    n = A.shape[1]
+    A_active = A[rows].tocoo()
+    size = n + A_active.shape[0]
+    diagonal = np.arange(size)
+    entry_rows = np.concatenate([quadratic[0], A_active.row + n, A_active.col, diagonal])
+    cols = np.concatenate([quadratic[1], A_active.col, A_active.row + n, diagonal])
+    values = np.concatenate([quadratic[2], A_active.data, A_active.data, np.zeros(size)])
+    matrix = sp.csc_array((values, (entry_rows, cols)), shape=(size, size))
+    matrix.sum_duplicates()
+    return matrix
