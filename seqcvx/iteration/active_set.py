@@ -10,10 +10,11 @@ wants is the solution of the *equality-constrained* program
 program's solution holds active: its equalities and the inequalities at zero slack or with a positive multiplier.
 This module solves that program by its KKT system, as a primal active-set method would: an inactive inequality
 the step would break joins the set at the point where it blocks, for at most :data:`ROUNDS` solves; a step still
-blocked at the end is cut at its blocking row.  An active inequality whose multiplier comes out negative stays
-in the set (measured: dropping it, as a primal active-set method does, took Goddard's singular tail from 37 to
-50 iterations, its Newton steps no longer taken); the step then reports no multipliers.  The
-cones must be zero and non-negative ones (a QP).
+blocked at the end is cut at its blocking row.  The rows that join are bordered onto the first round's
+factorisation (:class:`BorderedFactor`: a Schur complement of the joined rows) rather than factored again.  An
+active inequality whose multiplier comes out negative stays in the set (measured: dropping it, as a primal
+active-set method does, took Goddard's singular tail from 37 to 50 iterations, its Newton steps no longer taken);
+the step then reports no multipliers.  The cones must be zero and non-negative ones (a QP).
 """
 
 from __future__ import annotations
