@@ -182,6 +182,35 @@ def test_rows_bordered_onto_a_factorisation_solve_the_system_factored_whole():
     np.testing.assert_allclose(A @ z_b, b, atol=1e-9)
 
 
+def test_a_bordered_row_that_repeats_an_active_one_gives_the_same_point():
+    # A joined row equal to a row already held (a bound and a user's row on the same variable): the Schur complement
+    # is the regularisation alone, and the point is still the one of the system factored whole.
+    rng = np.random.default_rng(3)
+    n = 6
+    M = rng.normal(size=(n, n))
+    H = M @ M.T + np.eye(n)
+    rows = rng.normal(size=(3, n))
+    A = sp.csr_array(np.vstack([rows, rows[1:2]]))
+    upper = sp.coo_array(np.triu(H))
+    strict = upper.row != upper.col
+    quadratic = (np.concatenate([upper.row, upper.col[strict]]), np.concatenate([upper.col, upper.row[strict]]),
+                 np.concatenate([upper.data, upper.data[strict]]))
+    base = active_set_module._kkt_system(quadratic, A, np.array([True, True, False, False]))
+    every = np.ones(4, dtype=bool)
+    bordered = active_set_module._kkt_system(quadratic, A, every, base=base)
+    whole = active_set_module._kkt_system(quadratic, A, every)
+    assert isinstance(bordered.factor, active_set_module.BorderedFactor)
+    b = np.append(rng.normal(size=3), 0.0)
+    b[3] = b[1]
+    q = rng.normal(size=n)
+    (z_b, y_b), (z_w, y_w) = bordered.solve(q, b), whole.solve(q, b)
+    np.testing.assert_allclose(z_b, z_w, atol=1e-12)
+    y_of_b = np.zeros(4)
+    y_of_b[bordered.rows] = y_b
+    np.testing.assert_allclose(H @ z_b + A.T @ y_of_b, -q, atol=1e-9)
+    assert y_of_b[1] + y_of_b[3] == pytest.approx(y_w[1] + y_w[3], abs=1e-9)  # (split between the twins)
+
+
 def test_a_row_it_ignores_is_neither_active_nor_enforced():
     A = sp.csc_array(np.array([[1.0, 0.0], [0.0, 1.0]]))
     step = active_set_step(sp.csc_array(np.eye(2)), np.array([-4.0, -4.0]), A, np.array([1.0, 2.0]),
