@@ -265,12 +265,10 @@ def test_goddards_singular_tail_is_shorter_with_the_newton_steps(monkeypatch):
     assert with_newton.iterations <= without.iterations - 20
 
 
-@pytest.mark.slow  # the ducted fan twice (3-5 s)
 def test_newton_points_far_outside_their_model_are_not_tried_again_at_once(monkeypatch):
-    """The ducted fan's Newton points raised the merit 55 times as much as the program's steps lowered it, falling
-    below once over 36 iterations: letting the next log2(rise) chances pass leaves its iterates as they were."""
-    from published import ducted_fan
-
+    """Catalyst mixing's Newton points raise the merit far more than the program's steps lower it: letting the next
+    log2(rise) chances pass leaves its iterates as they were with 1 attempt instead of 6.  (The rule was made for the
+    ducted fan's 39 attempts; with the Newton steps' iterated corrections that tail is gone, 6 attempts either way.)"""
     attempts = []
     plain_step = subproblem_module.Subproblem.active_set_step
 
@@ -279,15 +277,15 @@ def test_newton_points_far_outside_their_model_are_not_tried_again_at_once(monke
         return plain_step(self, *args, **kwargs)
 
     monkeypatch.setattr(subproblem_module.Subproblem, "active_set_step", counted)
-    waiting = seqcvx.solve(ducted_fan.problem(100))
+    waiting = seqcvx.solve(seqcvx.models.catalyst_mixing(100))
     waited = sum(attempts)
     attempts.clear()
     monkeypatch.setattr(solve_module, "NEWTON_WAIT", 0)
-    eager = seqcvx.solve(ducted_fan.problem(100))
+    eager = seqcvx.solve(seqcvx.models.catalyst_mixing(100))
     assert waiting.success and eager.success
     assert waiting.iterations == eager.iterations
     assert waiting.cost == pytest.approx(eager.cost, rel=1e-9)
-    assert waited <= sum(attempts) / 2  # 10 against 39 attempts
+    assert waited <= sum(attempts) / 2
 
 
 def test_a_step_whose_model_held_at_the_floor_is_followed_by_a_newton_step(monkeypatch):
@@ -303,3 +301,21 @@ def test_a_step_whose_model_held_at_the_floor_is_followed_by_a_newton_step(monke
     monkeypatch.setattr(solve_module, "NEWTON_RHO", 1.2)
     later = seqcvx.solve(hanging_chain.problem(100))
     assert later.success and later.iterations >= result.iterations + 6
+
+
+@pytest.mark.slow  # the ducted fan twice (55 and 18 iterations) and IPOPT once: 3 s
+def test_corrections_from_the_point_the_last_reached_end_the_ducted_fans_creeping_tail(monkeypatch):
+    """The ducted fan's tail crept 35 iterations at ρ = 2, its Newton points raising the merit: corrected once they
+    still broke the dynamics by 1e-5 under weights of 1e3; corrected again from where the first correction ended
+    (the dynamics' shift added to the defect there) they lower the merit 28 times as much as the program's step."""
+    from published import ducted_fan
+
+    ipopt = shooting_nlp.solve_shooting(ducted_fan.reference(100))
+    assert ipopt.success
+    corrected = seqcvx.solve(ducted_fan.problem(100))
+    assert corrected.success and corrected.iterations <= 25  # 18
+    assert corrected.cost == pytest.approx(ipopt.cost, rel=1e-7)
+    monkeypatch.setattr(solve_module, "NEWTON_CORRECTIONS", 1)
+    once = seqcvx.solve(ducted_fan.problem(100))
+    assert once.success and once.iterations >= 40  # 55
+    assert once.cost == pytest.approx(ipopt.cost, rel=1e-7)

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import seqcvx
+from seqcvx.iteration import solve as solve_module
 from seqcvx.iteration.trust import TrustRadius
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
@@ -35,6 +36,19 @@ def test_the_car_converges_at_a_kkt_point_in_six_iterations(car):
     # Far from the optimum the residual is large and it falls as the iteration converges.
     kkt = [h.kkt for h in car.history]
     assert kkt[0] > 1e-2 and kkt[-1] < 1e-3 * kkt[0]
+
+
+@pytest.mark.parametrize("N", [100, 1000])
+def test_a_step_accepted_at_a_solved_kkt_point_ends_the_iteration_whatever_its_length(monkeypatch, N):
+    # After the Newton step's exact multipliers the car's residual is 7e-13; the next programs' steps gain nothing
+    # but rounding and were rejected (or taken) once more before the small-step guard stopped the iteration.
+    solved = seqcvx.solve(seqcvx.electric_car(N))
+    assert solved.success and solved.iterations == 6
+    assert solved.kkt_residual <= solve_module.KKT_SOLVED
+    monkeypatch.setattr(solve_module, "KKT_SOLVED", 0.0)
+    guarded = seqcvx.solve(seqcvx.electric_car(N))
+    assert guarded.success and guarded.iterations == 7
+    assert solved.cost == pytest.approx(guarded.cost, rel=1e-10)
 
 
 def test_converged_needs_the_kkt_residual_below_its_tolerance(car):

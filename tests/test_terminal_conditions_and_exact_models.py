@@ -140,10 +140,12 @@ def test_the_hanging_chain_converges_at_ipopts_optimum_with_its_terminal_conditi
     assert result.cost == pytest.approx(chain_ipopt, rel=1e-7)
 
 
-def test_without_the_terminal_equalities_the_hanging_chain_does_not_converge_in_forty(monkeypatch):
+def test_without_the_terminal_equalities_the_hanging_chain_takes_more_than_twice_as_long(monkeypatch):
+    # (14 iterations with them; without them MAX_ITERATIONS at 40 until the Newton steps' corrections were
+    # iterated, which rescue it in 37.)
     monkeypatch.setattr(curvature_terms, "TERMINAL_WEIGHT", 0.0)
     result = seqcvx.solve(hanging_chain.problem(100), max_iterations=40)
-    assert result.status is seqcvx.Status.MAX_ITERATIONS
+    assert result.status is seqcvx.Status.MAX_ITERATIONS or result.iterations >= 30
 
 
 def test_an_exact_model_lowers_the_weight_and_its_floor_tenfold_but_not_right_after_a_rejection():

@@ -74,6 +74,19 @@ CORRECTION_LIMIT = 1e3
 #: at ρ = 1.00 with steps shrinking fourfold, 26 iterations, the hanging chain's 24; from 0.75: 669, 22 and 14,
 #: the tuned and validation parts as they were.)
 NEWTON_RHO = 0.75
+#: Second-order corrections of a Newton step on the active set, each from the point the last one reached (see
+#: :meth:`_Solve.newton`).  The ducted fan's tail crept 35 iterations at ρ = 2 with steps of 4e-3 where the Newton
+#: step, 0.24 long, raised the merit by 0.96 (its second-order defects 3.6e-4 under weights of 1e3); corrected once
+#: it still raised it (defects 1.1e-5), twice it lowered it by 6.7e-3, 28 times the program's step: 55 -> 18
+#: iterations.  (Tuned / development / validation 305 / 637 / 231 with one, 300 / 601 / 230 with two, 300 / 602 /
+#: 233 with three.)
+NEWTON_CORRECTIONS = 2
+#: A step accepted at a point whose scaled KKT residual is below this has converged whatever its length (the
+#: guards of a small step or a small change in the cost are for the loose ``kkt_tol``): a Newton step's exact
+#: multipliers leave the car's residual at 7e-13, and the next programs' steps, of no real gain, were rejected on
+#: rounding.  (Tuned / development / validation 313 / 638 / 232 -> 305 / 637 / 231, the car 7 -> 6 at N = 100 to
+#: 5000.)
+KKT_SOLVED = 1e-9
 #: The most chances to try a Newton step on the active set let pass after one that raised the merit (see
 #: :meth:`_Solve.newton`).
 NEWTON_WAIT = 8
@@ -618,7 +631,7 @@ class _Solve:
             converged = (reference.feasible and accepted and optimal and not boxed and not self.restoring
                          and worst_defect <= tolerance
                          and new.violation <= tolerance
-                         and (null_step or candidate.step <= settings.step_tol
+                         and (null_step or candidate.step <= settings.step_tol or kkt <= KKT_SOLVED
                               or abs(candidate.cost - reference.cost) <= settings.cost_tol * max(1.0,
                                                                                                 abs(reference.cost))))
             if not accepted and raised:
@@ -919,10 +932,11 @@ class _Solve:
 
     def newton(self, reference: Reference, candidate: SubproblemSolution,
                best: tuple[SubproblemSolution, Reference]) -> tuple[SubproblemSolution, Reference]:
-        """The Newton step on the active set of ``candidate``'s program (:meth:`Subproblem.active_set_step`), and its
-        second-order correction, where either lowers the merit below ``best``'s (the step taken so far, and the
-        reference after it); else ``best`` (the user's program left at the last point tried, as in
-        :meth:`extrapolate`).
+        """The Newton step on the active set of ``candidate``'s program (:meth:`Subproblem.active_set_step`), and up
+        to :data:`NEWTON_CORRECTIONS` second-order corrections, each from the point the last reached (the step's
+        defects projected out with the same KKT factorisation, while the merit keeps falling), where one of them
+        lowers the merit below ``best``'s (the step taken so far, and the reference after it); else ``best`` (the
+        user's program left at the last point tried, as in :meth:`extrapolate`).
 
         Called after a step at the trust weight's floor whose model held (ρ >= :data:`NEWTON_RHO`; from
         ``EXTRAPOLATE_RHO`` on, after :meth:`extrapolate`): such a step was held short by the proximal term and the
@@ -943,7 +957,8 @@ class _Solve:
             return found
         newton_best = math.inf  # the lowest merit a Newton point reached
         correction, system = None, None
-        for _ in range(2):  # the step, then its second-order correction (from the step's active rows)
+        last = math.inf  # the merit of the point before
+        for _ in range(1 + NEWTON_CORRECTIONS):  # the step, then its corrections (from the step's active rows)
             if not self.budget.allows(self.budget.expected("linearisation")):
                 break
             found_step = self.subproblem.active_set_step(reference.x, reference.w, reference.linear, reference.rows,
@@ -960,7 +975,10 @@ class _Solve:
             newton_best = min(newton_best, after.merit)
             if after.merit < found[1].merit:
                 found = (step, after)
-            correction = linearisation_error(self.model, reference, step, after)
+            if correction is not None and not after.merit < last:
+                break  # (the corrections no longer help)
+            last = after.merit
+            correction = linearisation_error(self.model, reference, step, after, applied=correction)
         if found is best and math.isfinite(newton_best):
             rise = (newton_best - reference.merit) / max(abs(reference.merit - best[1].merit), 1e-300)
             self._newton_wait = min(NEWTON_WAIT, int(math.log2(rise))) if rise >= 2.0 else 0

@@ -165,11 +165,15 @@ def judge(reference: Reference, candidate: SubproblemSolution, new: Reference, p
 
 
 def linearisation_error(model: FlowModel, reference: Reference, solution: SubproblemSolution,
-                        trial: Reference) -> tuple[np.ndarray, np.ndarray]:
+                        trial: Reference, applied: tuple[np.ndarray, np.ndarray] | None = None
+                        ) -> tuple[np.ndarray, np.ndarray]:
     """What the linear models about a reference missed at a subproblem's solution (scaled units).
 
     The terms of a second-order correction: added to the linear models' constant terms, they make the
-    corrected point's defects and violations of higher order (the remedy for the Maratos effect).
+    corrected point's defects and violations of higher order (the remedy for the Maratos effect).  At a point
+    that was itself solved with a correction ``applied``, the terms of the next one: the dynamics' rows met the
+    shifted model there, so their miss is the defect plus the shift (the elastic rows' is measured against their
+    unshifted model already).
 
     Parameters
     ----------
@@ -181,6 +185,8 @@ def linearisation_error(model: FlowModel, reference: Reference, solution: Subpro
         The subproblem's solution (the trial point).
     trial : Reference
         The trial point linearised: its ``linear.defect`` and rows' ``value`` are the nonlinear ones.
+    applied : (ndarray, ndarray), optional
+        The correction ``solution`` was solved with (shapes (N, n_x) and (R,)); none by default.
 
     Returns
     -------
@@ -190,6 +196,8 @@ def linearisation_error(model: FlowModel, reference: Reference, solution: Subpro
         Each row's nonlinear value minus its linear model.
     """
     dynamics = trial.linear.defect / model.x_scale + solution.virtual
+    if applied is not None:
+        dynamics = dynamics + applied[0]
     if reference.rows is None:
         return dynamics, np.zeros(0)
     predicted = reference.rows.value + _row_change(model, reference.rows, solution.x - reference.x,
