@@ -246,12 +246,13 @@ def test_the_cart_pendulums_least_time_converges_at_ipopts_optimum(cart_ipopt):
 @pytest.mark.slow  # the cart pendulum's 90-100 iterations (2 s)
 def test_without_the_newton_steps_the_cart_pendulum_ends_its_hundred_iterations_above_the_optimum(monkeypatch,
                                                                                                    cart_ipopt):
-    # (MAX_ITERATIONS at 2.7e-6 above IPOPT's optimum before the box about grown steps; with it, it stops after 91
-    # iterations 1.2e-6 above, its KKT residual below kkt_tol: the creeping tail either way.)
+    # (MAX_ITERATIONS at 2.7e-6 above IPOPT's optimum before the box about grown steps; with it, it stopped after 91
+    # iterations 1.2e-6 above, its KKT residual below kkt_tol; with a second correction of a step the first left
+    # rejected, after 91 at 4.0e-7 above: the creeping tail each time, where the Newton steps reach 1e-8.)
     monkeypatch.setattr(solve_module._Solve, "newton", lambda self, reference, candidate, best: best)
     result = seqcvx.solve(cart_pendulum.problem(100))
     assert result.iterations >= 85
-    assert result.cost > cart_ipopt * (1.0 + 1e-6)
+    assert result.cost > cart_ipopt * (1.0 + 1e-7)
 
 
 @pytest.mark.slow  # Goddard's rocket twice (4 s)

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import seqcvx
+import seqcvx.models
 from seqcvx.iteration import solve as solve_module
 from seqcvx.iteration.trust import TrustRadius
 
@@ -206,10 +207,11 @@ def test_a_rejected_step_grown_far_beyond_the_last_accepted_one_is_boxed_near_it
 
 def test_particle_steering_comes_back_to_its_models_reach_at_once(monkeypatch):
     """After an exact model the weight falls tenfold and the next step grows 375-fold; boxed to four times the
-    last good step it is accepted at once instead of after eight rejections (COPS's 0.554577)."""
+    last good step it is accepted at once instead of after eight rejections (COPS's 0.554577).  (16 iterations
+    against 23 before a correction that left the step rejected was corrected once more; 16 against 18 since.)"""
     boxed = seqcvx.solve(seqcvx.models.particle_steering(100))
     monkeypatch.setattr(TrustRadius, "GROWN", math.inf)
     unboxed = seqcvx.solve(seqcvx.models.particle_steering(100))
     assert boxed.success and unboxed.success
     assert boxed.cost == pytest.approx(0.5545770239, rel=1e-8) and unboxed.cost == pytest.approx(boxed.cost, rel=1e-9)
-    assert boxed.iterations <= unboxed.iterations - 5  # 16 against 23
+    assert boxed.iterations <= unboxed.iterations - 2  # 16 against 18

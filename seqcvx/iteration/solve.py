@@ -592,7 +592,12 @@ class _Solve:
                 if poor(reference, new, predicted) and reference.feasible and settings.second_order:
                     corrected = self.correct(reference, candidate, new, exact_dynamics, weight)
                     if corrected is not None and corrected[1].merit < new.merit:
-                        candidate, new = corrected
+                        candidate, new, applied = corrected
+                        # A correction that left the step to be rejected is corrected once more, from where it ended.
+                        if reference.merit - new.merit < TrustWeight.REJECT * predicted:
+                            again = self.correct(reference, candidate, new, exact_dynamics, weight, applied=applied)
+                            if again is not None and again[1].merit < new.merit:
+                                candidate, new, _ = again
             rho, accepted = judge(reference, candidate, new, predicted, self.trust, settings.feasibility_tol)
             if not accepted and not math.isnan(rho) and settings.second_order and BACKTRACK:
                 shorter = self.backtrack(reference, candidate)
@@ -628,7 +633,10 @@ class _Solve:
                 accepted = True  # (recorded as accepted; the reference stays, the step being null)
             self.history.append(_record(iteration, candidate, new.merit, worst_defect, new.violation, weight, rho,
                                         accepted, kkt))
+            # (Not on a step the convex solver solved only inaccurately unless it meets the convex constraints: the
+            # rocket landing had converged on one whose thrust broke its bound by 2.5e-7 relative.)
             converged = (reference.feasible and accepted and optimal and not boxed and not self.restoring
+                         and (candidate.status == "optimal" or self._meets_convex(candidate.x, candidate.w))
                          and worst_defect <= tolerance
                          and new.violation <= tolerance
                          and (null_step or candidate.step <= settings.step_tol or kkt <= KKT_SOLVED
@@ -886,16 +894,25 @@ class _Solve:
         return new
 
     def correct(self, reference: Reference, candidate: SubproblemSolution, new: Reference, exact_dynamics: bool,
-                weight: float) -> tuple[SubproblemSolution, Reference] | None:
+                weight: float, *, applied: tuple[np.ndarray, np.ndarray] | None = None
+                ) -> tuple[SubproblemSolution, Reference, tuple[np.ndarray, np.ndarray]] | None:
         """A second-order correction of a poor step: the subproblem again, its linear models' constant terms
         moved by what they missed at the trial point, so that the corrected point's defects are of higher
-        order (the remedy for the Maratos effect).  None if it cannot be solved, or no time is left for it, or
+        order (the remedy for the Maratos effect); with ``applied``, the correction ``candidate`` was itself solved
+        with, the next one from the point it reached.  The corrected solution, the reference after it and the
+        correction; None if it cannot be solved, or no time is left for it, or
         the linear models missed by more than :data:`CORRECTION_LIMIT` times the step's own length (scaled): what
         they missed is then no second-order term to correct (the robot arm's trial flows at its longest horizon
-        missed by 1e23; PIQP spent its 250 iterations on each such program, 60 ms, and none was solved)."""
+        missed by 1e23; PIQP spent its 250 iterations on each such program, 60 ms, and none was solved).
+
+        A correction that leaves the step to be rejected (ρ < ``TrustWeight.REJECT``) is followed by one more (the
+        caller's rule): the pendulums' swing-ups 39 -> 18 and 64 -> 28 iterations, the insurance model 42 -> 29; the
+        three parts 300 / 601 / 230 -> 249 / 548 / 227 (the rocket landing, whose count follows its flows' last bits,
+        23 -> 31).  (A second correction after every poor step: 259 / 621 / 233, the insurance model
+        ``MAX_ITERATIONS``; two more after a rejected one: 232 / 553 / 232.)"""
         if self.solver_time() <= 0:
             return None
-        correction = linearisation_error(self.model, reference, candidate, new)
+        correction = linearisation_error(self.model, reference, candidate, new, applied=applied)
         missed = max(float(np.max(np.abs(part), initial=0.0)) for part in correction)
         if not missed <= CORRECTION_LIMIT * max(candidate.step, 1.0):
             return None
@@ -904,7 +921,7 @@ class _Solve:
             return None
         corrected = replace(corrected, solver_time=corrected.solver_time + candidate.solver_time)
         new = self.trial(corrected)
-        return None if new is None else (corrected, new)
+        return None if new is None else (corrected, new, correction)
 
     def extrapolate(self, reference: Reference, candidate: SubproblemSolution,
                     new: Reference) -> tuple[SubproblemSolution, Reference]:
