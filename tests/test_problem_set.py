@@ -23,12 +23,11 @@ references = importlib.import_module("references")
 
 #: Issue 10's target for every problem ...
 TARGET = 40
-#: ... missed or nearly missed by two, which get their measured count plus a margin (the 10 s
-#: pendulum, 64 measured, 55 before the box about grown steps; the rocket landing, whose second-order cones
-#: Clarabel solves only to "almost" on the first subproblems, so that its count follows the flows' last bits: 25,
+#: ... nearly missed by one, which gets its measured count plus a margin (the rocket landing, whose second-order
+#: cones Clarabel solves only to "almost" on the first subproblems, so that its count follows the flows' last bits: 25,
 #: 54, 70 and 39 iterations with the numpy engine's flows scaled by 1, 1 + 1e-15, 1 - 1e-15 and 1 + 3e-15, 47 with
-#: CasADi's, the same optimum each time).
-MISSED = {"pendulum 10 s, 2 Nm": 72, "rocket_landing": 75}
+#: CasADi's, 31 now, the same optimum each time).
+MISSED = {"rocket_landing": 75}
 #: The cases run here: all but the largest cars.
 CASES = [case for case in problem_set.CASES if case.N <= 1000 and case.name != "car_between_nodes"
          or case.name == "car_between_nodes" and case.N == 100]
