@@ -17,16 +17,33 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from ..errors import TracingError
+from ..errors import ProblemDefinitionError, TracingError
 from .casadi_flow import CasadiEngine
 from .numpy_flow import NumpyEngine
 
-__all__ = ["ENGINES", "EngineChoice", "engine_for"]
+__all__ = ["ENGINES", "EngineChoice", "check_engine", "engine_for"]
 
 #: The accepted values of ``engine``.
 ENGINES = ("auto", "casadi", "numpy")
 #: The type of an ``engine`` option.
 EngineChoice = Literal["auto", "casadi", "numpy"]
+
+
+def check_engine(choice: Any) -> None:
+    """Raise unless ``choice`` is one of :data:`ENGINES` (the ``engine`` option of ``solve`` and ``simulate``).
+
+    Parameters
+    ----------
+    choice : str
+        The option's value.
+
+    Raises
+    ------
+    ProblemDefinitionError
+        If it is not one of :data:`ENGINES` (a ``ValueError``).
+    """
+    if choice not in ENGINES:
+        raise ProblemDefinitionError(f"'engine' must be one of {ENGINES}, got {choice!r}.")
 
 
 def engine_for(problem: Any, choice: EngineChoice = "auto") -> CasadiEngine | NumpyEngine:
@@ -46,13 +63,12 @@ def engine_for(problem: Any, choice: EngineChoice = "auto") -> CasadiEngine | Nu
 
     Raises
     ------
-    ValueError
-        If ``choice`` is not one of :data:`ENGINES`.
+    ProblemDefinitionError
+        If ``choice`` is not one of :data:`ENGINES` (a ``ValueError``).
     TracingError
         With ``choice="casadi"``, if the problem's functions do not trace.
     """
-    if choice not in ENGINES:
-        raise ValueError(f"'engine' must be one of {ENGINES}, got {choice!r}.")
+    check_engine(choice)
     if choice == "numpy":
         return NumpyEngine()
     try:

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..backends import SOLVED
 from ..errors import NonFiniteError, ProblemDefinitionError
-from ..evaluation.engine import ENGINES, EngineChoice
+from ..evaluation.engine import EngineChoice, check_engine
 from ..problem.phases import Phases
 from ..problem.problem import Problem
 from ..results.iteration_log import log_header, log_iterate, log_note, log_summary, verbose_output
@@ -203,8 +203,7 @@ class Settings:
             raise ProblemDefinitionError(f"'check_jacobians' must be True or False, got {self.check_jacobians!r}.")
         if not isinstance(self.auto_scale, bool):
             raise ProblemDefinitionError(f"'auto_scale' must be True or False, got {self.auto_scale!r}.")
-        if self.engine not in ENGINES:
-            raise ProblemDefinitionError(f"'engine' must be one of {ENGINES}, got {self.engine!r}.")
+        check_engine(self.engine)
 
 
 @contextlib.contextmanager

@@ -10,7 +10,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from ..errors import ProblemDefinitionError
-from ..evaluation.engine import ENGINES, EngineChoice
+from ..evaluation.engine import EngineChoice, check_engine
 from ..problem.clock import with_clock
 from ..problem.phases import Phases, stacked_problem
 from ..problem.problem import Problem
@@ -322,8 +322,7 @@ def simulate(
         raise ProblemDefinitionError(f"'method' must be one of {SIMULATION_METHODS}, got {method!r}.")
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ProblemDefinitionError(f"'samples' must be an integer >= 1, got {samples!r}.")
-    if engine not in ENGINES:
-        raise ProblemDefinitionError(f"'engine' must be one of {ENGINES}, got {engine!r}.")
+    check_engine(engine)
     model = FlowModel(problem, engine)
     w = model.controls(u, p, T)
     t = problem.node_times(T)
