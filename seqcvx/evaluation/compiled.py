@@ -239,7 +239,7 @@ class CompiledFunction:
         file is there and fresh): then wait for its library.
 
         The compiler runs in a shell of its own session, which moves the library into place (whole or not at
-        all), removes the lock and the build folder: a process that ends before the compiler does (a short
+        all), removes the build folder and then the lock: a process that ends before the compiler does (a short
         script's first solve) still leaves the library for the next one."""
         lock = self._path.with_suffix(".lock")
         try:
@@ -263,8 +263,8 @@ class CompiledFunction:
             errors = shlex.quote(str(build / "errors.txt"))
             script = (f"{generate} 2> {errors} && {compile_command} 2>> {errors} && "
                       f"mv -f {shlex.quote(str(library))} {shlex.quote(str(self._path))}; status=$?; "
-                      f"rm -f {shlex.quote(str(lock))}; [ $status -eq 0 ] && rm -rf {shlex.quote(str(build))}; "
-                      f"exit $status")
+                      f"[ $status -eq 0 ] && rm -rf {shlex.quote(str(build))}; rm -f {shlex.quote(str(lock))}; "
+                      f"exit $status")  # (the lock last: once it is gone, so is everything the compiling left)
             shell = subprocess.Popen(["sh", "-c", script], start_new_session=True, stdout=subprocess.DEVNULL,
                                      stderr=subprocess.DEVNULL)
             self._locked = False  # the shell removes the lock now
