@@ -116,11 +116,12 @@ def test_the_users_quadratic_is_placed_in_the_first_block_holding_both_columns()
     assert all(part.size == 0 for part in empty)
 
 
-@pytest.mark.parametrize("n_u", [1, 2, 3])
+@pytest.mark.parametrize("n_u", [1, 2, 3, 4, 6])
 def test_the_generated_recursion_is_the_numpy_loops_to_rounding(n_u):
-    """The recursion by CasADi (riccati_kernel, the smallest eigenvalue of M_uu and its inverse in closed form)
-    against the same recursion written with numpy (LAPACK's eigenvalues and solves), on indefinite blocks where
-    stages are lifted (mirrored) and others not."""
+    """The recursion by CasADi (riccati_kernel: the smallest eigenvalue of M_uu and its inverse in closed form up to
+    three controls, by Jacobi sweeps and a Cholesky factor from four on) against the same recursion written with
+    numpy (LAPACK's eigenvalues and solves), on indefinite blocks where stages are lifted (mirrored) and others
+    not."""
     from seqcvx.iteration.convexify import RELATIVE_FLOOR
     from seqcvx.iteration.riccati_kernel import riccati_kernel
 
@@ -129,6 +130,7 @@ def test_the_generated_recursion_is_the_numpy_loops_to_rounding(n_u):
     n_b = n_xi + n_u
     G = rng.standard_normal((N, n_b, n_b))
     G = G + G.transpose(0, 2, 1)
+    G[:, n_xi:, n_xi:] += 0.8 * (n_u - 1) * np.eye(n_u)  # (more controls: more stages indefinite; some kept not)
     G[-1, n_xi:, n_xi:] = 2.0 * np.eye(n_u)  # the last stage's M_uu (P is zero there) a multiple of the identity
     E = 0.4 * rng.standard_normal((N, n_xi, n_b))
     floor, mirror = 1e-3, 0.5
@@ -148,8 +150,30 @@ def test_the_generated_recursion_is_the_numpy_loops_to_rounding(n_u):
         assert np.max(np.abs(theirs - mine)) <= 1e-10 * (1.0 + np.max(np.abs(theirs)))
 
 
-def test_the_generated_recursion_takes_one_to_three_controls():
+def test_the_generated_recursion_takes_one_to_six_controls():
     from seqcvx.iteration.riccati_kernel import RiccatiKernel
 
-    with pytest.raises(ValueError, match="'n_u' must be 1 to 3, got 4"):
-        RiccatiKernel(3, 1e-6, 4)
+    with pytest.raises(ValueError, match="'n_u' must be 1 to 6, got 7"):
+        RiccatiKernel(3, 1e-6, 7)
+
+
+@pytest.mark.parametrize("n", [4, 5, 6])
+def test_the_jacobi_sweeps_find_the_smallest_eigenvalue(n):
+    """The smallest eigenvalue the generated stage takes for four to six controls, against LAPACK's: random
+    symmetric matrices, badly scaled ones (entries from 1e-3 to 1e4) and nearly diagonal ones (off-diagonal 1e-9, where
+    a rotation must not divide by it), and a multiple of the identity (nothing to rotate)."""
+    import casadi
+
+    from seqcvx.iteration.riccati_kernel import _smallest_eigenvalue
+
+    A = casadi.SX.sym("A", n, n)
+    smallest = casadi.Function("smallest", [A], [_smallest_eigenvalue(casadi, A)])
+    rng = np.random.default_rng(n)
+    matrices = [2.5 * np.eye(n)]
+    for _ in range(30):
+        X = rng.standard_normal((n, n))
+        matrices += [X + X.T, 1e-3 * X @ X.T + np.diag(rng.uniform(0.0, 1e4, n)),
+                     np.diag(rng.standard_normal(n)) + 1e-9 * (X + X.T)]
+    for M in matrices:
+        values = np.linalg.eigvalsh(M)
+        assert abs(float(smallest(M)) - values[0]) <= 1e-14 * np.max(np.abs(values))

@@ -187,7 +187,7 @@ def riccati_convexify(G: np.ndarray, A: np.ndarray, B: np.ndarray, n_u: int, flo
     Et = E.transpose(0, 2, 1).copy()
     P = cost_to_go[N]
     eye_u = np.eye(n_u)
-    if 1 <= n_u <= MAX_CONTROLS:  # the stage in closed form, generated and compiled (the same values to rounding)
+    if 1 <= n_u <= MAX_CONTROLS:  # the stage generated and compiled (the same values to rounding)
         with np.errstate(over="ignore", invalid="ignore"):
             kernel = riccati_kernel(n_xi, RELATIVE_FLOOR, n_u)
             blocks[:N], cost_to_go[:N], lift = kernel.recursion(blocks[:N], E, floor, mirror)
