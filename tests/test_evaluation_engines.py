@@ -80,6 +80,35 @@ def test_casadi_flows_and_their_derivatives_are_numpys_to_rounding(name):
     assert all(np.allclose(p, q, rtol=1e-12, atol=1e-12) for p, q in zip(a, b, strict=True))
 
 
+@pytest.mark.parametrize("name", ["robot_arm", "particle_steering"])
+def test_a_flow_too_large_to_compile_takes_the_engines_jacobians_not_complex_step(name, tmp_path, monkeypatch):
+    """Beyond COMPILE_LIMIT the flow is numpy's batched recursion, its stages' Jacobians the traced dynamics' (complex
+    step's before): the same flows and derivatives to rounding, the user's dynamics never called on complex
+    numbers."""
+    import seqcvx.evaluation.compiled as compiled
+
+    monkeypatch.setenv("SEQCVX_CACHE_DIR", str(tmp_path))  # (no library of an earlier run to load)
+    monkeypatch.setattr(compiled, "COMPILE_LIMIT", 0)
+    problem = BUILDERS[name]()
+    model, x, w = _reference(problem)
+    h = model.dt / model.substeps
+    expected = NumpyEngine().variational_flow(_Unchecked(model), x[:-1], w, h, model.substeps, inner=True)
+    engine = CasadiEngine(trace(problem), problem.free_final_time, problem.substeps)
+    assert not engine.function("flow_inner").compilable
+    user, complex_calls = problem.dynamics, []
+
+    def watched(*args):
+        complex_calls.extend(a for a in args if np.iscomplexobj(a))
+        return user(*args)
+
+    problem.dynamics = watched
+    found = engine.variational_flow(FlowModel(problem), x[:-1], w, h, model.substeps, inner=True)
+    assert not complex_calls
+    for ours, theirs in zip((*expected[:3], *expected[3]), (*found[:3], *found[3]), strict=True):
+        assert ours.shape == theirs.shape
+        assert np.max(np.abs(ours - theirs)) <= 1e-12 * (1.0 + np.max(np.abs(ours)))
+
+
 @pytest.mark.parametrize("name", BUILDERS)
 def test_the_exact_hessians_are_central_differences_of_the_exact_jacobians(name):
     """d/dz_j of (λᵀ dΦ/dz) by central differences of the variational flow's Jacobians (exact themselves):

@@ -139,7 +139,8 @@ class CasadiEngine:
 
     def function(self, name: str) -> CompiledFunction:
         """The one-interval function ``name`` (``"flow"``, ``"flow_inner"``, ``"dynamics_hessian"``,
-        ``"interval_hessian"``, ``"point_hessian"``, ``"path_hessian"``), built on first use and compiled in the
+        ``"interval_hessian"``, ``"point_hessian"``, ``"path_hessian"``; ``"dynamics_jacobian"``: the right-hand
+        side and its Jacobian at one point), built on first use and compiled in the
         background (:mod:`seqcvx.evaluation.compiled`).
 
         Parameters
@@ -159,6 +160,9 @@ class CasadiEngine:
         casadi, z = self._casadi, self._z
         inputs = [self._x, self._w, self._h]
         unique = f"seqcvx_{name}_{self._digest}"
+        if name == "dynamics_jacobian":  # the right-hand side and its Jacobian, for flows too large to compile
+            dynamics = self._f(self._x, self._w)
+            return casadi.Function(unique, [self._x, self._w], [dynamics, casadi.jacobian(dynamics, z)])
         if name == "path_hessian":
             eta = casadi.SX.sym("eta", self.n_g)
             return casadi.Function(unique, [self._x, self._w, eta],
@@ -247,8 +251,9 @@ class CasadiEngine:
         function = self.function("flow_inner" if inner else "flow")
         if not function.compiled and not function.compilable:
             # Too large to compile, and the virtual machine loses to numpy's batches on such flows (a 40-state
-            # chain's: 208 ms against 93 ms at N = 60); the Hessians stay CasADi's (0.59 s against 3.8 s).
-            return self._numpy.variational_flow(model, x, w, h, steps, inner)
+            # chain's: 208 ms against 93 ms at N = 60); the Hessians stay CasADi's (0.59 s against 3.8 s).  The
+            # right-hand sides and Jacobians at its stages are this engine's ("dynamics_jacobian"), not complex step's.
+            return self._numpy.variational_flow(_RightHandSide(self, model.n_w), x, w, h, steps, inner)
         K, n, n_b = x.shape[0], self.n_x, self._n_b
         step = _row(h)
         outputs = self._map("flow_inner" if inner else "flow", K)(x.T, w.T, step)
@@ -360,6 +365,23 @@ class CasadiEngine:
         (count, n_b, n_b)."""
         (H,) = self._map(name, count)(*columns)
         return H.reshape(self._n_b, count, self._n_b).transpose(1, 0, 2)
+
+
+class _RightHandSide:
+    """The dynamics on extended controls and their exact Jacobians by an engine's ``"dynamics_jacobian"``, as
+    :meth:`~seqcvx.evaluation.numpy_flow.NumpyEngine.variational_flow` calls them (``f_and_jac``, ``n_w``)."""
+
+    def __init__(self, engine: CasadiEngine, n_w: int) -> None:
+        self.engine, self.n_w = engine, n_w
+
+    def f_and_jac(self, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``T f(x, u, p)`` (or ``f``) and its Jacobians with respect to ``x`` and ``w``, shapes (K, n_x),
+        (K, n_x, n_x), (K, n_x, n_w), for ``x`` of shape (K, n_x) and ``w`` of shape (K, n_w)."""
+        engine = self.engine
+        K, n = x.shape
+        dynamics, jacobian = engine._map("dynamics_jacobian", K)(x.T, w.T)
+        J = jacobian.reshape(n, K, engine._n_b).transpose(1, 0, 2)
+        return dynamics.T, J[:, :, :n], J[:, :, n:]
 
 
 def _row(h: float | np.ndarray) -> np.ndarray:
