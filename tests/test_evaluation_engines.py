@@ -110,6 +110,27 @@ def test_a_flow_too_large_to_compile_takes_the_engines_jacobians_not_complex_ste
 
 
 @pytest.mark.parametrize("name", BUILDERS)
+def test_a_flow_hessian_too_large_to_compile_is_summed_over_its_stages_to_rounding(name, tmp_path, monkeypatch):
+    """Beyond COMPILE_LIMIT the Hessians of λᵀΦ come from the stages' tangents and adjoints and the dynamics' own
+    second derivatives (seqcvx.evaluation.adjoint_hessian): the whole flow's Hessian differentiated by CasADi to
+    rounding, with plain controls, parameters and a free final time, one step length for all rows or one each."""
+    import seqcvx.evaluation.compiled as compiled
+
+    monkeypatch.setenv("SEQCVX_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(compiled, "COMPILE_LIMIT", 0)
+    problem = BUILDERS[name]()
+    model, x, w = _reference(problem)
+    engine = CasadiEngine(trace(problem), problem.free_final_time, problem.substeps)
+    assert not engine.function("dynamics_hessian").compilable
+    lam = np.random.default_rng(3).standard_normal((problem.N, problem.n_x)) / model.x_scale
+    for h in (model.dt / model.substeps, np.linspace(0.2, 1.0, problem.N)[:, None] * model.dt / model.substeps):
+        whole = engine._hessians("dynamics_hessian", problem.N, x[:-1].T, w.T, np.reshape(h, (1, -1)), lam.T)
+        by_stages = engine.dynamics_hessians(x[:-1], w, h, lam)
+        assert by_stages.shape == whole.shape
+        assert np.max(np.abs(by_stages - whole)) <= 1e-12 * (1.0 + np.max(np.abs(whole)))
+
+
+@pytest.mark.parametrize("name", BUILDERS)
 def test_the_exact_hessians_are_central_differences_of_the_exact_jacobians(name):
     """d/dz_j of (λᵀ dΦ/dz) by central differences of the variational flow's Jacobians (exact themselves):
     agreement to 1e-6 relative; a Hessian made of the wrong weights or a transposed block would be off by O(1)."""

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from .adjoint_hessian import flow_hessians
 from .buffered import BufferedFunction
 from .compiled import CompiledFunction, expression_digest
 from .numpy_flow import NumpyEngine
@@ -139,9 +140,9 @@ class CasadiEngine:
 
     def function(self, name: str) -> CompiledFunction:
         """The one-interval function ``name`` (``"flow"``, ``"flow_inner"``, ``"dynamics_hessian"``,
-        ``"interval_hessian"``, ``"point_hessian"``, ``"path_hessian"``; ``"dynamics_jacobian"``: the right-hand
-        side and its Jacobian at one point), built on first use and compiled in the
-        background (:mod:`seqcvx.evaluation.compiled`).
+        ``"interval_hessian"``, ``"point_hessian"``, ``"path_hessian"``; at one point, ``"dynamics_jacobian"``: the
+        right-hand side and its Jacobian, ``"weighted_hessian"``: the Hessian of ``aᵀ f``), built on first use and
+        compiled in the background (:mod:`seqcvx.evaluation.compiled`).
 
         Parameters
         ----------
@@ -163,6 +164,10 @@ class CasadiEngine:
         if name == "dynamics_jacobian":  # the right-hand side and its Jacobian, for flows too large to compile
             dynamics = self._f(self._x, self._w)
             return casadi.Function(unique, [self._x, self._w], [dynamics, casadi.jacobian(dynamics, z)])
+        if name == "weighted_hessian":  # the Hessian of aᵀ f, for flows whose Hessian is too large to compile
+            a = casadi.SX.sym("a", self.n_x)
+            return casadi.Function(unique, [self._x, self._w, a],
+                                   [casadi.hessian(casadi.dot(a, self._f(self._x, self._w)), z)[0]])
         if name == "path_hessian":
             eta = casadi.SX.sym("eta", self.n_g)
             return casadi.Function(unique, [self._x, self._w, eta],
@@ -249,10 +254,10 @@ class CasadiEngine:
         if steps != self.substeps:
             raise ValueError(f"'steps' must be the engine's {self.substeps} substeps, got {steps}.")
         function = self.function("flow_inner" if inner else "flow")
-        if not function.compiled and not function.compilable:
+        if _too_large(function):
             # Too large to compile, and the virtual machine loses to numpy's batches on such flows (a 40-state
-            # chain's: 208 ms against 93 ms at N = 60); the Hessians stay CasADi's (0.59 s against 3.8 s).  The
-            # right-hand sides and Jacobians at its stages are this engine's ("dynamics_jacobian"), not complex step's.
+            # chain's: 208 ms against 93 ms at N = 60, with complex step's Jacobians); the right-hand sides and
+            # Jacobians at its stages are this engine's ("dynamics_jacobian": 134 -> 48 ms).
             return self._numpy.variational_flow(_RightHandSide(self, model.n_w), x, w, h, steps, inner)
         K, n, n_b = x.shape[0], self.n_x, self._n_b
         step = _row(h)
@@ -286,7 +291,20 @@ class CasadiEngine:
         -------
         ndarray, shape (K, n_x + n_w, n_x + n_w)
         """
+        # (A flow too large to compile has a larger Hessian: that one is not built to find it out, which took seconds.)
+        flows = [self._built[name] for name in ("flow", "flow_inner") if name in self._built]
+        if any(_too_large(flow) for flow in flows) or _too_large(self.function("dynamics_hessian")):
+            # Too large to compile (a 40-state chain's: 1.3 million instructions, 0.42 s a call on the virtual
+            # machine at N = 60): the flow's stages, their adjoints and the dynamics' own second derivatives
+            # (0.19 s; differences of first derivatives, numpy's curvature, 3.8 s).
+            right_hand_side = _RightHandSide(self, self.n_w)
+            return flow_hessians(right_hand_side.f_and_jac, self._weighted_hessians, x, w, h, self.substeps, weights)
         return self._hessians("dynamics_hessian", x.shape[0], x.T, w.T, _row(h), weights.T)
+
+    def _weighted_hessians(self, y: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The Hessians of ``a_kᵀ f(y_k, w_k)`` with respect to ``(y_k, w_k)``, shape (M, n_x + n_w, n_x + n_w), for
+        ``y`` (M, n_x), ``w`` (M, n_w) and ``a`` (M, n_x)."""
+        return self._hessians("weighted_hessian", y.shape[0], y.T, w.T, a.T)
 
     def interval_hessians(self, x: np.ndarray, w: np.ndarray, h: float | np.ndarray, weights: np.ndarray,
                           states: np.ndarray, constraints: np.ndarray) -> np.ndarray:
@@ -382,6 +400,11 @@ class _RightHandSide:
         dynamics, jacobian = engine._map("dynamics_jacobian", K)(x.T, w.T)
         J = jacobian.reshape(n, K, engine._n_b).transpose(1, 0, 2)
         return dynamics.T, J[:, :, :n], J[:, :, n:]
+
+
+def _too_large(function: CompiledFunction) -> bool:
+    """Whether ``function`` is too large to compile (and no library of it was found): the virtual machine's."""
+    return not function.compiled and not function.compilable
 
 
 def _row(h: float | np.ndarray) -> np.ndarray:

@@ -1,0 +1,105 @@
+"""The Hessian of a weighted Runge-Kutta flow by its stages: forward tangents, reverse adjoints, the dynamics'
+second derivatives at each stage.
+
+The flow ``Φ(x, w)`` of ``substeps`` classical Runge-Kutta steps is linear in everything but its stage
+evaluations ``k_e = f(y_e, w)``.  The Hessian of ``λᵀ Φ`` with respect to ``z = (x, w)`` is therefore the sum over
+the stage evaluations of the dynamics' second derivatives, weighted by each stage's adjoint and contracted with
+its input's tangent::
+
+    ∇²(λᵀ Φ) = Σ_e Ỹ_eᵀ ∇²(k̄_eᵀ f)(y_e, w) Ỹ_e,     Ỹ_e = d(y_e, w) / dz,
+
+``k̄_e = ∂(λᵀ Φ) / ∂k_e`` by the reverse sweep (the stages' Jacobians transposed), ``Ỹ_e`` by the forward sweep.
+The same values as differentiating the whole flow's expression twice, to rounding, but the expressions
+differentiated are one evaluation of the dynamics: where the whole flow's Hessian is too large to compile (a
+40-state chain's: 1.3 million instructions, 0.42 s a call on CasADi's virtual machine at N = 60), this is
+evaluated from small compiled functions and batched numpy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["flow_hessians"]
+
+#: The classical Runge-Kutta scheme: each stage's offset along the previous stage's slope, and its weight.
+_OFFSETS = (0.0, 0.5, 0.5, 1.0)
+_WEIGHTS = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
+
+RightHandSide = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+WeightedHessian = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+def flow_hessians(f_and_jac: RightHandSide, weighted_hessian: WeightedHessian, x: np.ndarray, w: np.ndarray,
+                  h: float | np.ndarray, steps: int, weights: np.ndarray) -> np.ndarray:
+    """The Hessians of ``weights_kᵀ Φ(x_k, w_k)`` with respect to ``(x_k, w_k)``, ``Φ`` ``steps`` Runge-Kutta steps
+    of length ``h``.
+
+    Parameters
+    ----------
+    f_and_jac : callable
+        ``f_and_jac(y, w) -> (f, A, B)``: the right-hand side on extended controls and its Jacobians, shapes
+        (K, n_x), (K, n_x, n_x), (K, n_x, n_w), for ``y`` of shape (K, n_x) and ``w`` of shape (K, n_w).
+    weighted_hessian : callable
+        ``weighted_hessian(y, w, a) -> H``: the Hessians of ``a_kᵀ f(y_k, w_k)`` with respect to ``(y_k, w_k)``,
+        shape (M, n_x + n_w, n_x + n_w), for ``y``, ``w``, ``a`` of M rows.
+    x : ndarray, shape (K, n_x)
+        Start states.
+    w : ndarray, shape (K, n_w)
+        Extended controls.
+    h : float or ndarray, shape (K, 1)
+        The step length, one for all rows or one per row.
+    steps : int
+        Runge-Kutta steps.
+    weights : ndarray, shape (K, n_x)
+        The weights of the flow's components.
+
+    Returns
+    -------
+    ndarray, shape (K, n_x + n_w, n_x + n_w)
+    """
+    K, n = x.shape
+    n_w = w.shape[1]
+    n_b = n + n_w
+    step = np.broadcast_to(np.asarray(h, dtype=float).reshape(-1, 1), (K, 1))
+    step_t = step[:, :, None]
+    # The forward sweep: every stage's input y_e, its tangent Y_e = dy_e / dz and the Jacobian A_e of f there.
+    inputs, tangents, jacobians = [], [], []
+    S = np.zeros((K, n, n_b))
+    S[:, :, :n] = np.eye(n)
+    for _ in range(steps):
+        k, kS = None, None
+        end, end_S = x.copy(), S.copy()
+        for offset, weight in zip(_OFFSETS, _WEIGHTS, strict=True):
+            y, Y = (x, S) if k is None else (x + offset * step * k, S + offset * step_t * kS)
+            k, A, B = f_and_jac(y, w)
+            kS = A @ Y
+            kS[:, :, n:] += B
+            end += weight * step * k
+            end_S += weight * step_t * kS
+            inputs.append(y)
+            tangents.append(Y)
+            jacobians.append(A)
+        x, S = end, end_S
+    # The reverse sweep: the adjoint of each stage's slope k_e.
+    adjoints = [np.empty((K, n))] * len(inputs)
+    x_bar = np.asarray(weights, dtype=float)
+    for first in range(len(inputs) - 4, -1, -4):  # each step from the last
+        k_bar = [weight * step * x_bar for weight in _WEIGHTS]
+        y_bar = np.zeros((K, n))
+        for stage in range(3, -1, -1):
+            if stage < 3:
+                k_bar[stage] = k_bar[stage] + _OFFSETS[stage + 1] * step * y_bar
+            adjoints[first + stage] = k_bar[stage]
+            y_bar = np.einsum("kji,kj->ki", jacobians[first + stage], k_bar[stage])
+            x_bar = x_bar + y_bar
+    # The sum over the stages of Ỹ_eᵀ ∇²(k̄_eᵀ f) Ỹ_e, Ỹ_e = [[Y_e], [0, I]].
+    E = len(inputs)
+    curvature = weighted_hessian(np.concatenate(inputs), np.tile(w, (E, 1)), np.concatenate(adjoints))
+    curvature = curvature.reshape(E, K, n_b, n_b)
+    tangent = np.zeros((E, K, n_b, n_b))
+    tangent[:, :, :n, :] = np.stack(tangents)
+    tangent[:, :, n:, n:] = np.eye(n_w)
+    hessians = np.matmul(tangent.transpose(0, 1, 3, 2), np.matmul(curvature, tangent)).sum(axis=0)
+    return 0.5 * (hessians + hessians.transpose(0, 2, 1))
