@@ -1113,11 +1113,14 @@ class _Solve:
                                                    linear=guess.linear)
         return self.reference(reference.x, reference.w, reference.cost, linear=reference.linear)
 
-    def _adopt(self, problem: Problem) -> None:
-        """Iterate on ``problem`` (the same problem with other scales or substeps) from now on."""
+    def _adopt(self, problem: Problem, *, same_program: bool = False) -> None:
+        """Iterate on ``problem`` (the same problem with other scales or substeps) from now on; with
+        ``same_program`` (other substeps only) the user's program is kept, not canonicalised again by cvxpy (the
+        hyper-sensitive problem at N = 400: 20 ms of its 110)."""
         self.problem = problem
         self.model = self.flow_model(problem)
-        self.subproblem = Subproblem(problem, self.model, solver=self.solver, virtual_weight=1.0)
+        self.subproblem = Subproblem(problem, self.model, solver=self.solver, virtual_weight=1.0,
+                                     user=self.subproblem.user if same_program else None)
         self._dense = None
 
     def _finer_flow(self, reference: Reference) -> bool:
@@ -1144,7 +1147,7 @@ class _Solve:
                  f"raised from {problem.substeps} to {substeps}")
         self.flow_rounds += 1
         self.substeps_raised = (self.substeps_raised[0] if self.substeps_raised else problem.substeps, substeps)
-        self._adopt(problem.with_substeps(substeps))
+        self._adopt(problem.with_substeps(substeps), same_program=True)
         return True
 
     # -- the end -----------------------------------------------------------------------------

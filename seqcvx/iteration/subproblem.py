@@ -142,12 +142,16 @@ class Subproblem:
         on the user's cones (:func:`seqcvx.backends.choose_solver`, the result in ``choice``).
     virtual_weight : float
         Weight λ of the L1 penalty on the virtual control and the buffers.
+    user : UserProgram, optional
+        The user's program of a problem with the same objective, constraints, sizes and scales (``problem`` with
+        other substeps), kept rather than canonicalised again; by default made from ``problem``.
     """
 
-    def __init__(self, problem: Problem, model: FlowModel, *, solver: str, virtual_weight: float) -> None:
+    def __init__(self, problem: Problem, model: FlowModel, *, solver: str, virtual_weight: float,
+                 user: UserProgram | None = None) -> None:
         self.problem = problem
         self.model = model
-        self.user = UserProgram(problem)
+        self.user = UserProgram(problem) if user is None else user
         self.choice = choose_solver(solver, [kind for kind, *_ in user_cones(self.user.form.dims)])
         self.backend = self._primary()
         self._spare = self.backend  # the first program solved takes it; the others make their own
