@@ -374,3 +374,22 @@ def test_a_convergence_with_wrong_jacobians_is_flagged_as_possibly_not_optimal()
     assert traced.cost == pytest.approx(optimum.cost, rel=1e-9)
     assert "but the solve did not use them (CasADi differentiated the traced dynamics): 'jacobians' disagrees " \
            "with complex step: A[1, 1]" in traced.message
+
+
+def test_every_iteration_line_keeps_its_columns_apart(caplog):
+    """A ratio beyond the eight columns of ρ (-2952.329) and a subproblem solved only inaccurately: each field of the
+    logged line still stands apart (they had run into the weight's and the KKT residual's)."""
+    import logging
+
+    from seqcvx.results.iteration_log import log_iterate
+    from seqcvx.results.result import Iterate
+
+    record = Iterate(iteration=16, merit=3.976e-2, model_cost=-6.57e-2, virtual_control=8.9e-5, defect=1.2e-1,
+                     step=4.9e-1, trust_weight=1e-7, rho=-2952.329, accepted=False, solver_time=4e-3,
+                     subproblem_status="optimal_inaccurate", kkt=1.0)
+    with caplog.at_level(logging.INFO, logger="seqcvx"):
+        log_iterate(record)
+    fields = caplog.records[-1].getMessage().split()
+    assert fields[:7] == ["16", "3.97600000e-02", "-6.57000000e-02", "8.9e-05", "1.2e-01", "4.9e-01", "1.0e-07"]
+    assert float(fields[7]) == pytest.approx(-2952.329, rel=0.05)
+    assert fields[8:] == ["1.0e+00", "no", "(optimal_inaccurate)", "4.0"]

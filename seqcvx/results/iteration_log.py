@@ -112,12 +112,14 @@ def log_iterate(record: Iterate) -> None:
     """
     if not LOGGER.isEnabledFor(logging.INFO):
         return  # quiet: spare the formatting on every iteration
-    accepted = "yes" if record.accepted else "no"
+    accepted = f"{'yes' if record.accepted else 'no':>4}"
     if record.subproblem_status != "optimal":
         accepted += f" ({record.subproblem_status})"
     rho = f"{'-':>8}" if not math.isfinite(record.rho) else f"{record.rho:>8.3f}"
+    if len(rho) > 8:  # (a ratio beyond ±9999.999 in its eight columns, not run into the weight's)
+        rho = f"{record.rho:>8.0e}"
     LOGGER.info(
-        "%5d%s%s%s%s%s%s%s%s%4s  %6.1f",
+        "%5d%s%s%s%s%s%s%s%s%s  %6.1f",
         record.iteration, _number(record.merit, 16, 8), _number(record.model_cost, 16, 8),
         _number(record.virtual_control, 9, 1), _number(record.defect, 9, 1), _number(record.step, 9, 1),
         _number(record.trust_weight, 9, 1), rho, _number(record.kkt, 9, 1), accepted, 1e3 * record.solver_time,
