@@ -48,6 +48,22 @@ def test_an_infeasible_problem_ends_at_a_stationary_infeasibility_within_forty_i
     assert np.max(np.abs(result.defect / result.problem.x_scale)) > 1e-3
 
 
+def test_a_restoration_its_model_sees_through_is_not_declared_infeasible():
+    """The electrical vehicle (feasible: IPOPT's 1228.70) with its current scaled by 30 A: its restoration creeps,
+    and at the trust weight's floor the Gauss-Newton model removes all of the squared infeasibility, though only a
+    thousandth of that step confirms a reduction (0.1 % of it, ρ = 0.53).  Judged by that step's 0.1 % it was
+    declared INFEASIBLE after 59 iterations; the model, not yet stationary, keeps the restoration going: the
+    iteration limit is what ends it."""
+    from published import electrical_vehicle
+
+    vehicle = electrical_vehicle.problem(100)
+    scaled = seqcvx.Problem(vehicle.dynamics, vehicle.x0, n_u=1, horizon=1.0, N=100, objective=vehicle.objective,
+                            constraints=vehicle.constraints, initial_guess=np.full((100, 1), 0.1), u_scale=[30.0])
+    result = seqcvx.solve(scaled)
+    assert result.status is seqcvx.Status.MAX_ITERATIONS, result.message
+    assert not result.success and "infeasible" not in result.message
+
+
 def test_the_squared_infeasibility_and_its_model():
     measure = SquaredInfeasibility(2, 1)
     defect = np.array([[3.0, -4.0], [0.0, 1.0]])

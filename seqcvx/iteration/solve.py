@@ -52,11 +52,11 @@ MULTIPLIER_JUMP = 10.0
 #: The mirrored fraction of negative curvature a rejected step restores at least (see :meth:`_Solve.adapt_mirror`).
 MIRROR_RESTART = 0.01
 #: A restoration whose last STATIONARY_WINDOW accepted steps predicted a reduction below STATIONARY_FALL of the squared
-#: infeasibility, and whose probe (see PROBE_FRACTIONS) found none, has found a stationary point of it: the problem
-#: is declared INFEASIBLE there.
+#: infeasibility, and whose model at the trust weight's floor predicts none either (see :meth:`_Solve.probe`), has
+#: found a stationary point of it: the problem is declared INFEASIBLE there.
 STATIONARY_WINDOW = 3
 STATIONARY_FALL = 1e-2
-#: Fractions of the step at the trust weight's floor tried before a restoration is declared stationary (see
+#: Fractions of the step at the trust weight's floor tried where its model is not stationary (see
 #: :meth:`_Solve.probe`).
 PROBE_FRACTIONS = (1.0, 0.1, 0.01, 1e-3)
 #: A step accepted at the trust weight's floor with ρ at least EXTRAPOLATE_RHO is lengthened by these factors in turn
@@ -449,7 +449,6 @@ class _Solve:
         self._accepted: SubproblemSolution | None = None  # the subproblem solution of that step
         self.objective_weight = 1.0  # RESTORATION_WEIGHT while restoring feasibility
         self._restoration_predicted: list[float] = []  # each restoration step's predicted reduction, relative
-        self._probed = False  # whether this restoration's model was probed at the weight's floor (see probe)
         self._guess_reference: Reference | None = None  # the guess, where the first restoration starts
         self.restorations: list[list[int]] = []  # [first, last] iteration of each feasibility restoration
         self._last_multiplier: float | None = None
@@ -691,9 +690,10 @@ class _Solve:
                     probe = self.probe(reference, iteration + 1)
                     if probe is None:
                         return Status.INFEASIBLE, reference
-                    reference = probe
-                    if self.report(self.history[-1], reference):
-                        return Status.STOPPED_BY_CALLBACK, reference
+                    if probe is not reference:  # (a step was taken and recorded)
+                        reference = probe
+                        if self.report(self.history[-1], reference):
+                            return Status.STOPPED_BY_CALLBACK, reference
             # Not while a step has just made good progress (after a run of rejected ones, say).
             # (A restoration is judged by its stationarity alone: its squared infeasibility can fall steadily while
             # the largest defect does not halve, as the hang glider's did from 48 to 3.8 in 15 steps; and one that
@@ -747,7 +747,6 @@ class _Solve:
         else:  # the optimality phase's weights start afresh: they had grown on the stalled iterates
             self.penalty = self.fresh_penalty()
         self._restoration_predicted = []
-        self._probed = False
         reference.curvature = None
         return self.remerit(reference)
 
@@ -768,41 +767,47 @@ class _Solve:
         self._exact_rejected = 0
 
     def probe(self, reference: Reference, iteration: int) -> Reference | None:
-        """Before a restoration is declared stationary: a step at the trust weight's floor without the box, and
-        along it, the first of ``PROBE_FRACTIONS`` of it that removes at least ``STATIONARY_FALL`` of the squared
-        infeasibility, recorded as iteration ``iteration``; the reference after it, or None (stationary).
+        """Before a restoration is declared stationary: the Gauss-Newton step at the trust weight's floor without the
+        box.  None where its model predicts a reduction below ``STATIONARY_FALL`` of the squared infeasibility even
+        so: the infeasibility is stationary.  Otherwise the first of ``PROBE_FRACTIONS`` of the step whose actual
+        reduction is at least ``TrustWeight.POOR`` of what the model predicts for it, recorded as iteration
+        ``iteration``, and the reference after it; ``reference`` itself where none is (the model sees a way to
+        feasibility that its steps cannot yet follow: the restoration goes on).
 
         The proximal weight is measured against nothing in the squared infeasibility, whose curvature can be
         tiny (the bioreactor's bacteria near their bound of 1e-3 feel the flow only as ``1e-3 u``: at weight 10
         its steps predicted 1e-3 of the infeasibility).  So a restoration whose accepted steps predict next to
-        nothing may be held back by the weight: once per restoration the Gauss-Newton step without it is tried,
-        shortened until the nonlinear infeasibility confirms a reduction.  Where none does, the infeasibility is
-        stationary.  On success the trust weight starts from the floor over the fraction taken.
+        nothing may be held back by the weight, and the model without it decides.  (Judged by the steps' actual
+        reductions instead, each to remove 1 % of the infeasibility, the electrical vehicle with its current scaled
+        by 30 A was declared INFEASIBLE: its model at the floor removed all of it, 0.001 of that step 0.1 %, at
+        ρ = 0.53.)  On success the trust weight starts from the floor over the fraction taken.
         """
-        if self._probed or len(self.history) >= self.settings.max_iterations:
+        if len(self.history) >= self.settings.max_iterations:
             return None
-        self._probed = True
+        self._restoration_predicted = []  # (the next probe after as many accepted steps again)
         radius, self.radius = self.radius, TrustRadius()
         candidate, _ = self.propose(reference, self.trust.low)
         self.radius = radius
         if not candidate.solved:
             return None
+        if predicted_reduction(reference, candidate, self.penalty, self.objective_weight) \
+                < STATIONARY_FALL * reference.merit:
+            return None
         for fraction in PROBE_FRACTIONS:
             shorter = candidate if fraction == 1.0 else shortened(reference, candidate, fraction, self.model,
                                                                   self.subproblem.evaluate)
             new = self.trial(shorter)
-            if new is None or reference.merit - new.merit < STATIONARY_FALL * reference.merit:
-                continue
             predicted = predicted_reduction(reference, shorter, self.penalty, self.objective_weight)
-            rho = (reference.merit - new.merit) / predicted if predicted > 0 else math.nan
+            if new is None or not predicted > 0 or reference.merit - new.merit < TrustWeight.POOR * predicted:
+                continue
+            rho = (reference.merit - new.merit) / predicted
             self.history.append(_record(iteration, shorter, new.merit, _scaled_max(self.problem, new.linear.defect),
                                         new.violation, self.trust.low, rho, True))
             self.trust.value = min(self.trust.low / fraction, self.trust.high)
             self.radius = TrustRadius()
-            self._restoration_predicted = []
             self.restorations[-1][1] = iteration
             return new
-        return None
+        return reference
 
     def adapt_mirror(self, accepted: bool, weight: float) -> None:
         """Halve the mirrored negative curvature after a step accepted at the trust weight's lower bound (the
