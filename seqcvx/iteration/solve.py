@@ -52,12 +52,11 @@ MULTIPLIER_JUMP = 10.0
 #: The mirrored fraction of negative curvature a rejected step restores at least (see :meth:`_Solve.adapt_mirror`).
 MIRROR_RESTART = 0.01
 #: A restoration whose last STATIONARY_WINDOW accepted steps predicted a reduction below STATIONARY_FALL of the squared
-#: infeasibility, and whose model at the trust weight's floor predicts none either (see :meth:`_Solve.probe`), has
+#: infeasibility, and whose model without the proximal term predicts none either (see :meth:`_Solve.probe`), has
 #: found a stationary point of it: the problem is declared INFEASIBLE there.
 STATIONARY_WINDOW = 3
 STATIONARY_FALL = 1e-2
-#: Fractions of the step at the trust weight's floor tried where its model is not stationary (see
-#: :meth:`_Solve.probe`).
+#: Fractions of the probe's step tried where its model is not stationary (see :meth:`_Solve.probe`).
 PROBE_FRACTIONS = (1.0, 0.1, 0.01, 1e-3)
 #: A step accepted at the trust weight's floor with ρ at least EXTRAPOLATE_RHO is lengthened by these factors in turn
 #: while the merit falls (see :meth:`_Solve.extrapolate`); CONVEX_SLACK is the convex constraints' violation allowed
@@ -86,6 +85,10 @@ NEWTON_CORRECTIONS = 2
 #: multipliers leave the car's residual at 7e-13, and the next programs' steps, of no real gain, were rejected on
 #: rounding.  (Tuned / development / validation 313 / 638 / 232 -> 305 / 637 / 231, the car 7 -> 6 at N = 100 to
 #: 5000.)
+#: The trust weight of a probe's Gauss-Newton step: none, so that its model's prediction measures the
+#: infeasibility's stationarity whatever the proximal term (the bioreactor with its states' scales tenfold: at the
+#: floor, 1e-9, its model predicted under 1 % where its squared infeasibility was 2e-7).
+PROBE_WEIGHT = 0.0
 KKT_SOLVED = 1e-9
 #: The most chances to try a Newton step on the active set let pass after one that raised the merit (see
 #: :meth:`_Solve.newton`).
@@ -767,26 +770,26 @@ class _Solve:
         self._exact_rejected = 0
 
     def probe(self, reference: Reference, iteration: int) -> Reference | None:
-        """Before a restoration is declared stationary: the Gauss-Newton step at the trust weight's floor without the
-        box.  None where its model predicts a reduction below ``STATIONARY_FALL`` of the squared infeasibility even
-        so: the infeasibility is stationary.  Otherwise the first of ``PROBE_FRACTIONS`` of the step whose actual
-        reduction is at least ``TrustWeight.POOR`` of what the model predicts for it, recorded as iteration
-        ``iteration``, and the reference after it; ``reference`` itself where none is (the model sees a way to
-        feasibility that its steps cannot yet follow: the restoration goes on).
+        """Before a restoration is declared stationary: the Gauss-Newton step without the proximal term
+        (:data:`PROBE_WEIGHT`) or the box.  None where its model predicts a reduction below ``STATIONARY_FALL`` of
+        the squared infeasibility even so: the infeasibility is stationary.  Otherwise the first of
+        ``PROBE_FRACTIONS`` of the step whose actual reduction is at least ``TrustWeight.POOR`` of what the model
+        predicts for it, recorded as iteration ``iteration``, and the reference after it; ``reference`` itself where
+        none is (the model sees a way to feasibility that its steps cannot yet follow: the restoration goes on).
 
         The proximal weight is measured against nothing in the squared infeasibility, whose curvature can be
         tiny (the bioreactor's bacteria near their bound of 1e-3 feel the flow only as ``1e-3 u``: at weight 10
         its steps predicted 1e-3 of the infeasibility).  So a restoration whose accepted steps predict next to
         nothing may be held back by the weight, and the model without it decides.  (Judged by the steps' actual
         reductions instead, each to remove 1 % of the infeasibility, the electrical vehicle with its current scaled
-        by 30 A was declared INFEASIBLE: its model at the floor removed all of it, 0.001 of that step 0.1 %, at
-        ρ = 0.53.)  On success the trust weight starts from the floor over the fraction taken.
+        by 30 A was declared INFEASIBLE: its model at the weight's floor removed all of it, 0.001 of that step
+        0.1 %, at ρ = 0.53.)  On success the trust weight starts from the floor over the fraction taken.
         """
         if len(self.history) >= self.settings.max_iterations:
             return None
         self._restoration_predicted = []  # (the next probe after as many accepted steps again)
         radius, self.radius = self.radius, TrustRadius()
-        candidate, _ = self.propose(reference, self.trust.low)
+        candidate, _ = self.propose(reference, PROBE_WEIGHT)
         self.radius = radius
         if not candidate.solved:
             return None
