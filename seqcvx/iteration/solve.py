@@ -58,6 +58,11 @@ STATIONARY_WINDOW = 3
 STATIONARY_FALL = 1e-2
 #: Fractions of the probe's step tried where its model is not stationary (see :meth:`_Solve.probe`).
 PROBE_FRACTIONS = (1.0, 0.1, 0.01, 1e-3)
+#: The trust weight of a probe's Gauss-Newton step: none, so that its model's predicted reduction measures the
+#: stationarity of the infeasibility itself, not of it plus a proximal term whose floor (1e-9) a squared
+#: infeasibility of 2e-7 does not dwarf (the bioreactor's with its controls' scales tenfold; the set's rows are the
+#: same either way).
+PROBE_WEIGHT = 0.0
 #: A step accepted at the trust weight's floor with ρ at least EXTRAPOLATE_RHO is lengthened by these factors in turn
 #: while the merit falls (see :meth:`_Solve.extrapolate`); CONVEX_SLACK is the convex constraints' violation allowed
 #: (relative to 1 + |cost|) at a lengthened step.  (1.5 left Goddard's singular tail at ρ = 1.4-1.5 for 40 steps
@@ -85,10 +90,6 @@ NEWTON_CORRECTIONS = 2
 #: multipliers leave the car's residual at 7e-13, and the next programs' steps, of no real gain, were rejected on
 #: rounding.  (Tuned / development / validation 313 / 638 / 232 -> 305 / 637 / 231, the car 7 -> 6 at N = 100 to
 #: 5000.)
-#: The trust weight of a probe's Gauss-Newton step: none, so that its model's prediction measures the
-#: infeasibility's stationarity whatever the proximal term (the bioreactor with its states' scales tenfold: at the
-#: floor, 1e-9, its model predicted under 1 % where its squared infeasibility was 2e-7).
-PROBE_WEIGHT = 0.0
 KKT_SOLVED = 1e-9
 #: The most chances to try a Newton step on the active set let pass after one that raised the merit (see
 #: :meth:`_Solve.newton`).
@@ -1124,7 +1125,7 @@ class _Solve:
     def _adopt(self, problem: Problem, *, same_program: bool = False) -> None:
         """Iterate on ``problem`` (the same problem with other scales or substeps) from now on; with
         ``same_program`` (other substeps only) the user's program is kept, not canonicalised again by cvxpy (the
-        hyper-sensitive problem at N = 400: 20 ms of its 110)."""
+        hyper-sensitive problem at N = 400: 156 -> 146 ms a solve)."""
         self.problem = problem
         self.model = self.flow_model(problem)
         self.subproblem = Subproblem(problem, self.model, solver=self.solver, virtual_weight=1.0,
