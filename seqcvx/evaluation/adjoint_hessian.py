@@ -18,8 +18,11 @@ evaluated from small compiled functions and batched numpy.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
+
+from .numpy_flow import NumpyEngine
 
 __all__ = ["flow_hessians"]
 
@@ -27,20 +30,20 @@ __all__ = ["flow_hessians"]
 _OFFSETS = (0.0, 0.5, 0.5, 1.0)
 _WEIGHTS = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
-RightHandSide = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
 WeightedHessian = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
-def flow_hessians(f_and_jac: RightHandSide, weighted_hessian: WeightedHessian, x: np.ndarray, w: np.ndarray,
+def flow_hessians(model: Any, weighted_hessian: WeightedHessian, x: np.ndarray, w: np.ndarray,
                   h: float | np.ndarray, steps: int, weights: np.ndarray) -> np.ndarray:
     """The Hessians of ``weights_kᵀ Φ(x_k, w_k)`` with respect to ``(x_k, w_k)``, ``Φ`` ``steps`` Runge-Kutta steps
     of length ``h``.
 
     Parameters
     ----------
-    f_and_jac : callable
-        ``f_and_jac(y, w) -> (f, A, B)``: the right-hand side on extended controls and its Jacobians, shapes
-        (K, n_x), (K, n_x, n_x), (K, n_x, n_w), for ``y`` of shape (K, n_x) and ``w`` of shape (K, n_w).
+    model : object
+        The right-hand side on extended controls as :meth:`~seqcvx.evaluation.numpy_flow.NumpyEngine.variational_flow`
+        calls it: ``model.f_and_jac(y, w) -> (f, A, B)``, shapes (K, n_x), (K, n_x, n_x), (K, n_x, n_w), for ``y``
+        of shape (K, n_x) and ``w`` of shape (K, n_w), and ``model.n_w``.
     weighted_hessian : callable
         ``weighted_hessian(y, w, a) -> H``: the Hessians of ``a_kᵀ f(y_k, w_k)`` with respect to ``(y_k, w_k)``,
         shape (M, n_x + n_w, n_x + n_w), for ``y``, ``w``, ``a`` of M rows.
@@ -63,25 +66,11 @@ def flow_hessians(f_and_jac: RightHandSide, weighted_hessian: WeightedHessian, x
     n_w = w.shape[1]
     n_b = n + n_w
     step = np.broadcast_to(np.asarray(h, dtype=float).reshape(-1, 1), (K, 1))
-    step_t = step[:, :, None]
-    # The forward sweep: every stage's input y_e, its tangent Y_e = dy_e / dz and the Jacobian A_e of f there.
-    inputs, tangents, jacobians = [], [], []
-    S = np.zeros((K, n, n_b))
-    S[:, :, :n] = np.eye(n)
-    for _ in range(steps):
-        k, kS = None, None
-        end, end_S = x.copy(), S.copy()
-        for offset, weight in zip(_OFFSETS, _WEIGHTS, strict=True):
-            y, Y = (x, S) if k is None else (x + offset * step * k, S + offset * step_t * kS)
-            k, A, B = f_and_jac(y, w)
-            kS = A @ Y
-            kS[:, :, n:] += B
-            end += weight * step * k
-            end_S += weight * step_t * kS
-            inputs.append(y)
-            tangents.append(Y)
-            jacobians.append(A)
-        x, S = end, end_S
+    # The forward sweep (the flow's own, numpy's): every stage's input y_e, its tangent Y_e = dy_e / dz and the
+    # Jacobian A_e of f there.
+    stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    NumpyEngine().variational_flow(model, x, w, h, steps, stages=stages)
+    inputs, tangents, jacobians = zip(*stages, strict=True)
     # The reverse sweep: the adjoint of each stage's slope k_e.
     adjoints = [np.empty((K, n))] * len(inputs)
     x_bar = np.asarray(weights, dtype=float)

@@ -258,7 +258,7 @@ class CasadiEngine:
             # Too large to compile, and the virtual machine loses to numpy's batches on such flows (a 40-state
             # chain's: 208 ms against 93 ms at N = 60, with complex step's Jacobians); the right-hand sides and
             # Jacobians at its stages are this engine's ("dynamics_jacobian": 134 -> 48 ms).
-            return self._numpy.variational_flow(_RightHandSide(self, model.n_w), x, w, h, steps, inner)
+            return self._numpy.variational_flow(_RightHandSide(self), x, w, h, steps, inner)
         K, n, n_b = x.shape[0], self.n_x, self._n_b
         step = _row(h)
         outputs = self._map("flow_inner" if inner else "flow", K)(x.T, w.T, step)
@@ -297,8 +297,7 @@ class CasadiEngine:
             # Too large to compile (a 40-state chain's: 1.3 million instructions, 0.42 s a call on the virtual
             # machine at N = 60): the flow's stages, their adjoints and the dynamics' own second derivatives
             # (0.19 s; differences of first derivatives, numpy's curvature, 3.8 s).
-            right_hand_side = _RightHandSide(self, self.n_w)
-            return flow_hessians(right_hand_side.f_and_jac, self._weighted_hessians, x, w, h, self.substeps, weights)
+            return flow_hessians(_RightHandSide(self), self._weighted_hessians, x, w, h, self.substeps, weights)
         return self._hessians("dynamics_hessian", x.shape[0], x.T, w.T, _row(h), weights.T)
 
     def _weighted_hessians(self, y: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
@@ -389,8 +388,8 @@ class _RightHandSide:
     """The dynamics on extended controls and their exact Jacobians by an engine's ``"dynamics_jacobian"``, as
     :meth:`~seqcvx.evaluation.numpy_flow.NumpyEngine.variational_flow` calls them (``f_and_jac``, ``n_w``)."""
 
-    def __init__(self, engine: CasadiEngine, n_w: int) -> None:
-        self.engine, self.n_w = engine, n_w
+    def __init__(self, engine: CasadiEngine) -> None:
+        self.engine, self.n_w = engine, engine.n_w
 
     def f_and_jac(self, x: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``T f(x, u, p)`` (or ``f``) and its Jacobians with respect to ``x`` and ``w``, shapes (K, n_x),

@@ -40,7 +40,7 @@ class NumpyEngine:
         self.note = note
 
     def variational_flow(self, model: Any, x: np.ndarray, w: np.ndarray, h: float | np.ndarray, steps: int,
-                         inner: bool = False) -> tuple[np.ndarray, ...]:
+                         inner: bool = False, stages: list | None = None) -> tuple[np.ndarray, ...]:
         """``steps`` RK4 steps of length ``h`` from each row, with the exact derivatives of the result.
 
         Parameters
@@ -57,6 +57,10 @@ class NumpyEngine:
             Runge-Kutta steps.
         inner : bool
             Also return the states and derivatives after each step but the last.
+        stages : list, optional
+            Where every stage's input ``y`` (K, n_x), its tangent ``dy / d(x, w)`` (K, n_x, n_x + n_w) and the
+            Jacobian of the dynamics there ``∂f/∂x`` (K, n_x, n_x) are appended as a tuple, in the order of the
+            evaluations (:mod:`seqcvx.evaluation.adjoint_hessian` sums the flow's Hessian over them).
 
         Returns
         -------
@@ -82,6 +86,8 @@ class NumpyEngine:
                     y = x + a * h * ks[-1]
                     Y = S + a * hs * kSs[-1]
                 k, A, B = model.f_and_jac(y, w)
+                if stages is not None:
+                    stages.append((y, Y, A))
                 kS = A @ Y
                 kS[:, :, n:] += B
                 ks.append(k)
