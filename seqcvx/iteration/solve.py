@@ -806,7 +806,7 @@ class _Solve:
                 continue
             rho = (reference.merit - new.merit) / predicted
             self.history.append(_record(iteration, shorter, new.merit, _scaled_max(self.problem, new.linear.defect),
-                                        new.violation, self.trust.low, rho, True))
+                                        new.violation, PROBE_WEIGHT, rho, True))
             self.trust.value = min(self.trust.low / fraction, self.trust.high)
             self.radius = TrustRadius()
             self.restorations[-1][1] = iteration
