@@ -10,6 +10,7 @@ import re
 import sys
 from pathlib import Path
 
+import cvxpy as cp
 import numpy as np
 import pytest
 
@@ -53,7 +54,7 @@ def test_the_car_keeps_its_current_limit_between_the_nodes_at_the_between_node_o
     result = between_nodes()
     assert result.success, result.message
     assert result.status is seqcvx.Status.CONVERGED and result.problem.between_nodes
-    # The solve's own dense re-simulation: 50 points per interval, within 1 mA of the limit (measured 150.000085 A).
+    # The solve's own dense re-simulation: 50 points per interval, within 1 mA of the limit (measured 150.000067 A).
     simulation = result.simulation
     assert simulation.samples >= SAMPLES
     assert np.abs(simulation.x_fine[:, 0]).max() <= LIMIT + 1e-3
@@ -146,3 +147,53 @@ def test_keep_out_zones_hold_between_the_nodes_too():
     # means d >= r - 1e-6 path_scale / (2 r) (radii 1 m, path scales 70 and 130 m^2: 35 and 65 micrometres).
     allowed = min(1e-6 * problem.path_scale[j] / (2.0 * r) for j, (_, _, r) in enumerate(KEEP_OUT_ZONES))
     assert clearance >= -allowed, (clearance, allowed)
+
+
+def _one_bounded_state(samples: int, curve) -> tuple[seqcvx.Problem, object]:
+    """A one-state problem, x <= 1 with scale 1, N = 2, 4 substeps (inner points at 1/4, 1/2, 3/4), and a dense
+    "re-simulation" whose state is ``1 + curve(k, s)`` at fraction ``s`` of interval ``k``."""
+    from types import SimpleNamespace
+
+    problem = seqcvx.Problem(lambda x, u: u, [0.0], n_u=1, horizon=1.0, N=2, substeps=4,
+                             x_bounds=([-10.0], [1.0]), x_scale=[1.0], objective=lambda X, U: cp.sum(U))
+    s = np.arange(samples + 1) / samples
+    fine = np.concatenate([1.0 + curve(0, s)[:-1], 1.0 + curve(1, s)])[:, None]
+    return problem, SimpleNamespace(samples=samples, x_fine=fine, u=np.zeros((2, 1)), parameters=np.zeros(0))
+
+
+def test_an_active_arc_s_hump_is_cut_into_pieces_at_once_and_a_lone_peak_gets_one_point():
+    from seqcvx.transcription.path import MAX_PIECES, SAME_POINT, SPLIT_MARGIN, ConstraintPoints, worst_points
+
+    tolerance, hump = 1e-6, 1e-4
+
+    def curve(k, s):
+        if k == 0:  # touching the bound at 1/4 and 1/2, a parabola of height `hump` between them
+            return np.where((s > 0.25) & (s < 0.5), hump * 64.0 * (s - 0.25) * (0.5 - s), -1e-3)
+        # a narrow peak of 1e-3 at 0.6, positive on 0.6 +- 0.0045: one point
+        return np.maximum(1e-3 - 50.0 * (s - 0.6) ** 2, -1e-3)
+
+    problem, simulation = _one_bounded_state(200, curve)
+    interval, fraction = worst_points(problem, simulation, tolerance, ConstraintPoints(inner=True))
+    arc = np.sort(fraction[interval == 0])
+    pieces = int(np.ceil(np.sqrt(hump / (SPLIT_MARGIN * tolerance))))  # 15: each piece's hump 1e-4 / 225
+    assert 2 < pieces <= MAX_PIECES
+    assert arc.size == pieces - 1 and arc[0] > 0.25 and arc[-1] < 0.5
+    assert np.diff(np.r_[0.25, arc, 0.5]).max() <= 1.5 * 0.25 / pieces  # about equal pieces, the peak among them
+    assert np.abs(arc - 0.375).min() <= 1e-9
+    assert fraction[interval == 1] == pytest.approx([0.6], abs=1e-3)
+    # Below the tolerance nothing is added; nothing within SAME_POINT of a point already imposed is added again.
+    quiet, _ = worst_points(problem, simulation, 2e-3, ConstraintPoints(inner=True))
+    assert quiet.size == 0
+    again_interval, again_fraction = worst_points(problem, simulation, tolerance,
+                                                  ConstraintPoints(True, interval, fraction))
+    imposed = np.r_[fraction[interval == 0], 0.25, 0.5]
+    assert np.all(again_interval == 0)
+    assert np.abs(again_fraction[:, None] - imposed[None, :]).min() >= SAME_POINT
+
+
+def test_the_car_s_limit_between_nodes_is_met_in_one_refinement():
+    # The arc where the current rides its limit first broke it by 9.8e-5 (scaled) between the RK4 substeps; points
+    # added one per interval and round took four rounds (14 iterations), cut into pieces at once one (8).
+    result = between_nodes()
+    assert result.status is seqcvx.Status.CONVERGED
+    assert result.iterations <= 9

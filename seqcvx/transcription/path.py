@@ -26,6 +26,7 @@ The points:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +38,11 @@ from .simulate import Simulation
 
 #: Extra points closer than this (a fraction of an interval) to one already imposed are not added again.
 SAME_POINT = 1e-3
+#: An active arc's gap is cut into pieces whose humps, shrinking as the square of the spacing, should fall below this
+#: fraction of the tolerance ...
+SPLIT_MARGIN = 0.5
+#: ... in at most this many pieces per refinement.
+MAX_PIECES = 16
 
 __all__ = ["ConstraintPoints", "ElasticRows", "linearise_constraints", "worst_points", "constraint_names",
            "bounded_states", "row_counts", "boundary_row_count"]
@@ -365,18 +371,24 @@ def _rows(p: np.ndarray, count: int) -> np.ndarray:
 
 def worst_points(problem: Problem, simulation: Simulation, tolerance: float,
                  points: ConstraintPoints) -> tuple[np.ndarray, np.ndarray]:
-    """New extra points where the dense re-simulation violates a state bound or path constraint most.
+    """New extra points where the dense re-simulation violates a state bound or path constraint.
 
-    In every interval where some constraint exceeds ``tolerance`` (scaled) after its start,
-    the fine-grid sample with the largest violation of that constraint is located more
-    precisely by a parabola through it and its neighbours (the interval's end, with the
-    interval's control, is taken as it is); points already imposed (within ``SAME_POINT`` of an
+    Each interval is cut into *gaps* by the points already imposed in it (its start and end, its
+    Runge-Kutta substeps with ``points.inner``, its extra points).  In every gap where some
+    constraint exceeds ``tolerance`` (scaled), the fine-grid sample with the largest violation
+    ``h`` of that constraint is located more precisely by a parabola through it and its
+    neighbours (a sample at the interval's end, with the interval's control, is taken as it is)
+    and becomes a point.  Where that parabola is positive over at least half the gap, the
+    constraint rides its limit (an active arc, touching it at the gap's ends): a hump between
+    imposed points grows as the square of their spacing, so the gap is cut into about
+    ``sqrt(h / (SPLIT_MARGIN * tolerance))`` equal pieces (at most ``MAX_PIECES``) at once
+    rather than halved round after round.  Points within ``SAME_POINT`` of an imposed one (of an
     interval) are not added again.
 
     Parameters
     ----------
     problem : Problem
-        Supplies the path constraints, their scales and the state bounds.
+        Supplies the path constraints, their scales, the state bounds and the substeps.
     simulation : Simulation
         A dense re-simulation of the iterate.
     tolerance : float
@@ -390,22 +402,38 @@ def worst_points(problem: Problem, simulation: Simulation, tolerance: float,
     fraction : ndarray, shape (M,)
     """
     violation = between_node_violation(problem, simulation)  # (N, samples + 1, c), scaled
-    N, columns = violation.shape[0], violation.shape[1]
-    samples = columns - 1
-    found_k, found_f = [], []
-    for c in range(violation.shape[2]):
-        v = violation[:, :, c]
-        where = np.argmax(v[:, 1:], axis=1) + 1
-        largest = v[np.arange(N), where]
-        for k in np.flatnonzero(largest > tolerance):
-            j = int(where[k])
-            shift = 0.0
-            if j < samples:  # a parabola through the sample and its neighbours
-                left, mid, right = v[k, j - 1], v[k, j], v[k, j + 1]
-                curvature = left - 2.0 * mid + right
-                shift = 0.5 * (left - right) / curvature if curvature < 0 else 0.0
-            found_k.append(k)
-            found_f.append(float(np.clip((j + np.clip(shift, -0.5, 0.5)) / samples, 1e-6, 1 - 1e-6)))
+    samples = violation.shape[1] - 1
+    grid = np.arange(samples + 1) / samples
+    inner = np.arange(1, problem.substeps) / problem.substeps if points.inner else np.zeros(0)
+    found_k: list[int] = []
+    found_f: list[float] = []
+    for k in np.flatnonzero((violation[:, 1:] > tolerance).any(axis=(1, 2))):
+        ends = np.unique(np.concatenate([[0.0, 1.0], inner, points.extra_fraction[points.extra_interval == k]]))
+        # the gap of every sample (-1: on an imposed point, or the interval's start)
+        gap = np.searchsorted(ends, grid, side="left") - 1
+        gap[np.isclose(grid[:, None], ends[None, :], rtol=0.0, atol=1e-12).any(axis=1) & (grid < 1.0)] = -1
+        for c in range(violation.shape[2]):
+            v = violation[k, :, c]
+            for g in np.unique(gap[(gap >= 0) & (v > tolerance)]):
+                inside = np.flatnonzero(gap == g)
+                j = int(inside[np.argmax(v[inside])])
+                a, b = ends[g], ends[g + 1]
+                peak, spread = grid[j], 0.0
+                if j < samples:  # a parabola through the sample and its neighbours
+                    left, mid, right = v[j - 1], v[j], v[j + 1]
+                    curvature = left - 2.0 * mid + right
+                    if curvature < 0:
+                        peak += float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5)) / samples
+                        spread = 2.0 * np.sqrt(-2.0 * mid / curvature) / samples  # where the parabola is > 0
+                peak = float(np.clip(peak, a + 1e-6, min(b, 1.0 - 1e-6)))
+                found_k.append(int(k))
+                found_f.append(peak)
+                pieces = min(math.ceil(math.sqrt(v[j] / (SPLIT_MARGIN * tolerance))), MAX_PIECES)
+                if spread >= 0.5 * (b - a) and pieces > 2:  # an active arc: equal pieces on both sides of the peak
+                    left = min(max(round(pieces * (peak - a) / (b - a)), 1), pieces - 1)
+                    for lo, hi, count in ((a, peak, left), (peak, b, pieces - left)):
+                        found_f.extend((lo + (hi - lo) * np.arange(1, count) / count).tolist())
+                        found_k.extend([int(k)] * (count - 1))
     interval, fraction = np.array(found_k, dtype=int), np.array(found_f)
     if not interval.size:
         return interval, fraction
@@ -413,6 +441,7 @@ def worst_points(problem: Problem, simulation: Simulation, tolerance: float,
     interval, fraction = interval[order], fraction[order]
     keep = np.ones(interval.size, dtype=bool)
     existing = list(zip(points.extra_interval.tolist(), points.extra_fraction.tolist(), strict=True))
+    existing += [(int(k), float(f)) for k in np.unique(interval) for f in inner]
     for r in range(interval.size):
         near = [(k, f) for k, f in existing if k == interval[r] and abs(f - fraction[r]) < SAME_POINT]
         if near:
