@@ -21,6 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .program import OPTIMAL, SOLVED, BackendSolution, ConicProgram, require_qp
+from .stage_order import permuted_columns, permuted_upper, stage_order
 
 __all__ = ["PIQPBackend"]
 
@@ -47,6 +48,7 @@ class _Split:
 
     rows: int
     P: sp.csc_matrix
+    P_positions: np.ndarray
     equalities: np.ndarray
     A_eq: sp.csc_matrix
     A_eq_positions: np.ndarray
@@ -56,14 +58,17 @@ class _Split:
     bound_rows: np.ndarray
     bound_columns: np.ndarray
     bound_positions: np.ndarray
+    order: np.ndarray | None = None
+    inverse: np.ndarray | None = None
     coefficients: np.ndarray = field(default_factory=lambda: np.zeros(0))
     limits: np.ndarray = field(default_factory=lambda: np.zeros(0))
     x_l: np.ndarray = field(default_factory=lambda: np.zeros(0))
     x_u: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @classmethod
-    def of(cls, program: ConicProgram) -> _Split:
-        """Split ``program``'s rows by cone kind and number of entries."""
+    def of(cls, program: ConicProgram, order: np.ndarray | None = None) -> _Split:
+        """Split ``program``'s rows by cone kind and number of entries; with ``order`` (the old column of each new
+        one, :func:`~seqcvx.backends.stage_order.stage_order`) PIQP's variables are the program's in that order."""
         A = program.A
         zero = np.zeros(A.shape[0], dtype=bool)
         row = 0
@@ -76,14 +81,26 @@ class _Split:
         G, G_positions = _rows_of(A, ~zero & ~bound)
         positions = np.flatnonzero(bound[A.indices])
         columns = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))[positions]
-        P = sp.csc_matrix((program.P.data.copy(), program.P.indices, program.P.indptr), shape=program.P.shape)
-        return cls(rows=A.shape[0], P=P, equalities=np.flatnonzero(zero), A_eq=A_eq, A_eq_positions=A_eq_positions,
-                   inequalities=np.flatnonzero(~zero & ~bound), G=G, G_positions=G_positions,
-                   bound_rows=A.indices[positions], bound_columns=columns, bound_positions=positions)
+        upper = sp.csc_matrix((program.P.data.copy(), program.P.indices, program.P.indptr), shape=program.P.shape)
+        P_positions = np.arange(upper.nnz)
+        inverse = None
+        if order is not None:
+            inverse = np.empty_like(order)
+            inverse[order] = np.arange(order.size)
+            A_eq, moved = permuted_columns(A_eq, order)
+            A_eq_positions = A_eq_positions[moved]
+            G, moved = permuted_columns(G, order)
+            G_positions = G_positions[moved]
+            upper, P_positions = permuted_upper(upper, order)
+            columns = inverse[columns]
+        return cls(rows=A.shape[0], P=upper, P_positions=P_positions, equalities=np.flatnonzero(zero), A_eq=A_eq,
+                   A_eq_positions=A_eq_positions, inequalities=np.flatnonzero(~zero & ~bound), G=G,
+                   G_positions=G_positions, bound_rows=A.indices[positions], bound_columns=columns,
+                   bound_positions=positions, order=order, inverse=inverse)
 
     def load(self, program: ConicProgram) -> dict[str, Any]:
         """Write ``program``'s values into the buffers; PIQP's data as keyword arguments of ``setup``/``update``."""
-        np.copyto(self.P.data, program.P.data)
+        np.take(program.P.data, self.P_positions, out=self.P.data)
         np.take(program.A.data, self.A_eq_positions, out=self.A_eq.data)
         np.take(program.A.data, self.G_positions, out=self.G.data)
         a = program.A.data[self.bound_positions]
@@ -96,7 +113,8 @@ class _Split:
         self.x_l, self.x_u = np.full(program.q.size, -np.inf), np.full(program.q.size, np.inf)
         np.maximum.at(self.x_l, self.bound_columns[~upper], self.limits[~upper])
         np.minimum.at(self.x_u, self.bound_columns[upper], self.limits[upper])
-        return dict(P=self.P, c=program.q, A=self.A_eq, b=program.b[self.equalities], G=self.G,
+        c = program.q if self.order is None else program.q[self.order]
+        return dict(P=self.P, c=c, A=self.A_eq, b=program.b[self.equalities], G=self.G,
                     h_u=program.b[self.inequalities], x_l=self.x_l, x_u=self.x_u)
 
     def duals(self, result: Any) -> np.ndarray:
@@ -113,13 +131,20 @@ class _Split:
         y[self.bound_rows] = np.where(binding, multiplier / (np.maximum(ties[upper, columns], 1.0) * np.abs(a)), 0.0)
         return y
 
+    def solution(self, result: Any) -> np.ndarray:
+        """The primal solution of the program last loaded, in its own column order, shape (n,)."""
+        x = np.array(result.x)
+        return x if self.inverse is None else x[self.inverse]
+
 
 class PIQPBackend:
     """PIQP through its native interface: its workspace kept, the data updated in place.
 
     PIQP has no time limit of its own: with a finite ``time_limit`` the back-end caps PIQP's
     iterations at as many as fit in the time left, at the speed of its previous solve (before
-    the first, of its setup), and reports ``"time_limit"`` when that cap ends the solve.
+    the first, of its setup), and reports ``"time_limit"`` when that cap ends the solve.  Programs whose
+    solves are slow are tried once with PIQP's multistage KKT solver on their columns in stage order
+    (:attr:`MULTISTAGE_TRIAL`), which is kept where it is faster.
 
     Attributes
     ----------
@@ -144,6 +169,13 @@ class PIQPBackend:
     BEFORE_FALLBACK = 100
     # The first program's scaling serves its updates (car N = 1000: 8 % faster, same optima on the test set).
     SETTINGS = dict(verbose=False, eps_abs=1e-9, eps_rel=1e-10, preconditioner_reuse_on_update=True)
+    #: A program whose PIQP iterations take longer than this [s] has the next one solved in a second workspace on its
+    #: columns in stage order (:func:`~seqcvx.backends.stage_order.stage_order`) with PIQP's ``sparse_multistage``
+    #: KKT solver (a 40-state chain's iterations: 8.6 -> 1.6 ms) ...
+    MULTISTAGE_TRIAL = 1e-3
+    #: ... which is kept if its iterations take less than this fraction of the general workspace's, else dropped (not
+    #: for a gain within the timings' noise: its solutions differ from the general one's by rounding).
+    MULTISTAGE_GAIN = 0.8
 
     def __init__(self) -> None:
         import piqp
@@ -153,6 +185,7 @@ class PIQPBackend:
         self._solver: Any = None
         self._split: _Split | None = None
         self._seconds_per_iteration = math.nan
+        self._trial: str | None = None  # the multistage KKT solver: None (not tried), "pending", or which was kept
 
     def solve(self, program: ConicProgram, *, accuracy: float, time_limit: float = math.inf) -> BackendSolution:
         """Solve ``program`` to 1e-9 absolute, 1e-10 relative (ten times tighter than PIQP's defaults: a parameter in
@@ -180,15 +213,41 @@ class PIQPBackend:
         """
         require_qp(self.name, program)
         start = time.perf_counter()
+        kept = None  # the general workspace while the multistage one is on trial
         if self._solver is None:
-            self._split = _Split.of(program)
-            self._solver = self._piqp.SparseSolver()
-            for option, value in self.SETTINGS.items():
-                setattr(self._solver.settings, option, value)
-            self._solver.setup(**self._split.load(program))
+            self._solver, self._split = self._workspace(program, None, "sparse_ldlt")
             self._seconds_per_iteration = time.perf_counter() - start
+        elif self._trial == "pending":
+            kept = (self._solver, self._split, self._seconds_per_iteration)
+            self._solver, self._split = self._workspace(program, stage_order(program.P, program.A), "sparse_multistage")
         else:
             self._solver.update(**self._split.load(program))
+        solution = self._run(program, start, time_limit)
+        if kept is not None:
+            tried = self._seconds_per_iteration
+            self._trial = "multistage"
+            if solution.status not in SOLVED or not tried < self.MULTISTAGE_GAIN * kept[2]:  # back to the general one
+                self._trial = "general"
+                self._solver, self._split, self._seconds_per_iteration = kept
+                if solution.status not in SOLVED:
+                    self._solver.update(**self._split.load(program))
+                    solution = self._run(program, start, time_limit)
+        elif self._trial is None and solution.status in SOLVED and self._seconds_per_iteration > self.MULTISTAGE_TRIAL:
+            self._trial = "pending"
+        return solution
+
+    def _workspace(self, program: ConicProgram, order: np.ndarray | None, kkt_solver: str) -> tuple[Any, _Split]:
+        """A PIQP workspace set up with ``program`` (its columns in ``order``), factorising with ``kkt_solver``."""
+        split = _Split.of(program, order)
+        solver = self._piqp.SparseSolver()
+        for option, value in self.SETTINGS.items():
+            setattr(solver.settings, option, value)
+        solver.settings.kkt_solver = getattr(self._piqp.KKTSolver, kkt_solver)
+        solver.setup(**split.load(program))
+        return solver, split
+
+    def _run(self, program: ConicProgram, start: float, time_limit: float) -> BackendSolution:
+        """Solve the program loaded in the workspace (``start``: when this call to :meth:`solve` began)."""
         iterations = self.max_iterations
         if math.isfinite(time_limit):
             left = time_limit - (time.perf_counter() - start)
@@ -206,4 +265,5 @@ class PIQPBackend:
             normalised = "time_limit"
         if normalised not in SOLVED:
             return BackendSolution(normalised, None, elapsed, iterations=result.info.iter)
-        return BackendSolution(normalised, np.array(result.x), elapsed, self._split.duals(result), result.info.iter)
+        return BackendSolution(normalised, self._split.solution(result), elapsed, self._split.duals(result),
+                               result.info.iter)

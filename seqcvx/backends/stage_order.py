@@ -1,0 +1,101 @@
+"""A column order that lays a program's KKT matrix out stage by stage, its coupling columns last (an arrow).
+
+A transcription's program couples each node's variables with its neighbours' only, through the dynamics,
+the curvature blocks and the rows inside an interval; a free final time or a design parameter, one column in
+every interval's rows, couples them all.  PIQP's ``sparse_multistage`` KKT solver factorises such a matrix
+block by block with dense kernels (BLASFEO), which on large dense blocks is far faster than its general
+sparse LDLᵀ (a 40-state chain's program: 155 ms against 30 ms a solve), but it reads the stages off the
+column order.  :func:`stage_order` finds one without knowing the layout: the reverse Cuthill-McKee order of
+the pattern of ``P + Pᵀ + |A|ᵀ|A|`` without its coupling columns (those far denser than the median column),
+which follow last; :func:`permuted_columns` and :func:`permuted_upper` apply an order to the program's
+matrices, keeping where each entry's value comes from.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+__all__ = ["stage_order", "permuted_columns", "permuted_upper", "COUPLING_DENSITY", "COUPLING_MINIMUM"]
+
+#: A column of the KKT pattern with more than this many times the median column's entries couples the stages ...
+COUPLING_DENSITY = 4.0
+#: ... and more than this many.
+COUPLING_MINIMUM = 40
+
+
+def stage_order(P: sp.csc_array, A: sp.csc_array) -> np.ndarray:
+    """A permutation of the columns that makes the KKT pattern block-banded, the coupling columns last.
+
+    Parameters
+    ----------
+    P : scipy.sparse.csc_array, shape (n, n)
+        The quadratic cost's upper triangle (its pattern is used).
+    A : scipy.sparse.csc_array, shape (m, n)
+        The constraints' matrix (its pattern is used).
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+        The old column of each new column.
+    """
+    P = sp.csc_matrix(P, copy=True)
+    A = sp.csc_matrix(A, copy=True)
+    P.data[:], A.data[:] = 1.0, 1.0
+    pattern = sp.csc_matrix(P + P.T + A.T @ A)
+    count = np.diff(pattern.indptr)
+    coupling = count > max(COUPLING_DENSITY * float(np.median(count)), COUPLING_MINIMUM)
+    rest = np.flatnonzero(~coupling)
+    within = sp.csr_matrix(pattern[rest][:, rest])
+    return np.concatenate([rest[np.asarray(reverse_cuthill_mckee(within, symmetric_mode=True))],
+                           np.flatnonzero(coupling)]).astype(int)
+
+
+def permuted_columns(matrix: sp.csc_matrix, order: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
+    """``matrix[:, order]`` and, for each of its entries, the position in ``matrix.data`` it comes from.
+
+    Parameters
+    ----------
+    matrix : scipy.sparse.csc_matrix, shape (m, n)
+    order : ndarray of int, shape (n,)
+        The old column of each new column.
+
+    Returns
+    -------
+    permuted : scipy.sparse.csc_matrix, shape (m, n)
+    positions : ndarray of int, shape (nnz,)
+    """
+    tags = sp.csc_matrix((np.arange(1, matrix.nnz + 1, dtype=float), matrix.indices, matrix.indptr),
+                         shape=matrix.shape)[:, order]
+    tags.sort_indices()
+    positions = tags.data.astype(int) - 1
+    return sp.csc_matrix((matrix.data[positions], tags.indices, tags.indptr), shape=matrix.shape), positions
+
+
+def permuted_upper(upper: sp.csc_matrix, order: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
+    """The upper triangle of the symmetric matrix ``upper`` describes, its rows and columns in ``order``, and for
+    each of its entries the position in ``upper.data`` it comes from.
+
+    Parameters
+    ----------
+    upper : scipy.sparse.csc_matrix, shape (n, n)
+        An upper triangle.
+    order : ndarray of int, shape (n,)
+        The old index of each new one.
+
+    Returns
+    -------
+    permuted : scipy.sparse.csc_matrix, shape (n, n)
+    positions : ndarray of int, shape (nnz,)
+    """
+    inverse = np.empty_like(order)
+    inverse[order] = np.arange(order.size)
+    coo = sp.coo_matrix(upper)
+    rows, columns = inverse[coo.row], inverse[coo.col]
+    first, second = np.minimum(rows, columns), np.maximum(rows, columns)
+    # (COO entries follow the CSC data's order, so the tags are positions in upper.data)
+    tags = sp.csc_matrix((np.arange(1, coo.nnz + 1, dtype=float), (first, second)), shape=upper.shape)
+    tags.sort_indices()
+    positions = tags.data.astype(int) - 1
+    return sp.csc_matrix((upper.data[positions], tags.indices, tags.indptr), shape=upper.shape), positions
