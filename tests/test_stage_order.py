@@ -1,9 +1,9 @@
 """The stage order of a program's columns and PIQP's multistage KKT solver on it.
 
 The permutations are checked entry by entry against the dense matrices; the multistage workspace against the
-general one and against Clarabel on the iteration's own programs (the recorded car's and unicycle's), and the
-whole iteration on a 16-state chain, where the multistage solver is kept, against the iteration with the general
-one alone.
+general one on the iteration's own programs (the recorded car's and unicycle's: the same optima, KKT conditions
+that hold with the multipliers mapped back), and the whole iteration on a 16-state chain, which takes the
+multistage solver, against the iteration with the general one alone.
 """
 
 from __future__ import annotations
@@ -19,7 +19,14 @@ import scipy.sparse as sp
 import seqcvx
 from seqcvx.backends import make_backend
 from seqcvx.backends.piqp_backend import PIQPBackend
-from seqcvx.backends.stage_order import COUPLING_MINIMUM, permuted_columns, permuted_upper, stage_order
+from seqcvx.backends.stage_order import (
+    COUPLING_MINIMUM,
+    kkt_pattern,
+    median_column,
+    permuted_columns,
+    permuted_upper,
+    stage_order,
+)
 from seqcvx.models import unicycle_keep_out
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -75,7 +82,7 @@ def _bandwidth(P: sp.csc_matrix, A: sp.csc_matrix, order: np.ndarray, without: i
 
 def test_the_stage_order_makes_a_shuffled_stage_pattern_banded_with_its_coupling_column_last():
     P, A = _shuffled_stages()
-    order = stage_order(sp.csc_array(P), sp.csc_array(A))
+    order = stage_order(kkt_pattern(sp.csc_array(P), sp.csc_array(A)))
     assert np.array_equal(np.sort(order), np.arange(P.shape[0]))
     coupling = int(np.flatnonzero(np.diff(sp.csc_matrix(abs(P + P.T) + abs(A).T @ abs(A)).indptr)
                                   > COUPLING_MINIMUM)[0])
@@ -114,7 +121,7 @@ def test_the_multistage_workspace_gives_the_general_one_s_solution_and_multiplie
         staged = workspaces.get(pattern)
         if staged is None:
             staged = workspaces[pattern] = PIQPBackend()
-            order = stage_order(program.P, program.A)
+            order = stage_order(kkt_pattern(program.P, program.A))
             assert not np.array_equal(order, np.arange(order.size))  # a real permutation
             staged._solver, staged._split = staged._workspace(program, order, "sparse_multistage")
         else:
@@ -130,26 +137,27 @@ def test_the_multistage_workspace_gives_the_general_one_s_solution_and_multiplie
         assert max(_kkt_residuals(program, mine.z, mine.y)) <= 1e-6 * scale
 
 
-def test_the_chain_s_iterates_are_the_same_with_the_multistage_workspace(monkeypatch):
+def test_wide_stages_take_the_multistage_solver_with_the_same_iterates(monkeypatch):
     chain_speed = importlib.import_module("chain_speed")
-    monkeypatch.setattr(PIQPBackend, "MULTISTAGE_TRIAL", np.inf)
-    general = seqcvx.solve(chain_speed.chain(8), engine="casadi")
-    tried: dict[int, list] = {}  # each workspace's trial state after each solve
+    chosen: dict[int, str] = {}
     original = PIQPBackend.solve
 
     def recording(self, program, **options):
         outcome = original(self, program, **options)
-        tried.setdefault(id(self), []).append(self._trial)
+        chosen[id(self)] = (self.kkt_solver, median_column(kkt_pattern(program.P, program.A)))
         return outcome
 
-    monkeypatch.setattr(PIQPBackend, "MULTISTAGE_TRIAL", 0.0)
-    monkeypatch.setattr(PIQPBackend, "MULTISTAGE_GAIN", np.inf)  # (kept whatever the timings: no test of speed)
     monkeypatch.setattr(PIQPBackend, "solve", recording)
     staged = seqcvx.solve(chain_speed.chain(8), engine="casadi")
-    trials = [states for states in tried.values() if len(states) >= 2]
-    assert trials
-    for states in trials:  # tried on the second program, kept for the rest
-        assert states[0] == "pending" and set(states[1:]) == {"multistage"}
+    # 16 states: every program's median KKT column has 2 (n_x + n_w) + ... = 50 entries, above the threshold.
+    assert chosen and all(solver == "sparse_multistage" and column >= PIQPBackend.MULTISTAGE_COLUMN
+                          for solver, column in chosen.values())
+    chosen.clear()
+    car = seqcvx.solve(seqcvx.electric_car(50))
+    assert car.success and all(solver == "sparse_ldlt" and column < PIQPBackend.MULTISTAGE_COLUMN
+                               for solver, column in chosen.values())
+    monkeypatch.setattr(PIQPBackend, "MULTISTAGE_COLUMN", np.inf)  # the general solver alone
+    general = seqcvx.solve(chain_speed.chain(8), engine="casadi")
     assert general.success and staged.success
     assert staged.iterations == general.iterations
     assert staged.cost == pytest.approx(general.cost, rel=1e-9)

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .program import OPTIMAL, SOLVED, BackendSolution, ConicProgram, require_qp
-from .stage_order import permuted_columns, permuted_upper, stage_order
+from .stage_order import kkt_pattern, median_column, permuted_columns, permuted_upper, stage_order
 
 __all__ = ["PIQPBackend"]
 
@@ -142,15 +142,18 @@ class PIQPBackend:
 
     PIQP has no time limit of its own: with a finite ``time_limit`` the back-end caps PIQP's
     iterations at as many as fit in the time left, at the speed of its previous solve (before
-    the first, of its setup), and reports ``"time_limit"`` when that cap ends the solve.  Programs whose
-    solves are slow are tried once with PIQP's multistage KKT solver on their columns in stage order
-    (:attr:`MULTISTAGE_TRIAL`), which is kept where it is faster.
+    the first, of its setup), and reports ``"time_limit"`` when that cap ends the solve.  Programs with wide
+    dense stage blocks are solved by PIQP's multistage KKT solver on their columns in stage order
+    (:attr:`MULTISTAGE_COLUMN`).
 
     Attributes
     ----------
     max_iterations : int
         PIQP's iteration limit: :attr:`MAX_ITERATIONS`, or :attr:`BEFORE_FALLBACK` where another back-end takes
         the programs this one leaves unsolved (set by its owner).
+    kkt_solver : str
+        PIQP's KKT solver for this back-end's programs, ``"sparse_ldlt"`` or ``"sparse_multistage"`` (chosen at the
+        first program; the general one from a multistage solve that failed numerically on).
     """
 
     name = "piqp"
@@ -169,13 +172,14 @@ class PIQPBackend:
     BEFORE_FALLBACK = 100
     # The first program's scaling serves its updates (car N = 1000: 8 % faster, same optima on the test set).
     SETTINGS = dict(verbose=False, eps_abs=1e-9, eps_rel=1e-10, preconditioner_reuse_on_update=True)
-    #: A program whose PIQP iterations take longer than this [s] has the next one solved in a second workspace on its
-    #: columns in stage order (:func:`~seqcvx.backends.stage_order.stage_order`) with PIQP's ``sparse_multistage``
-    #: KKT solver (a 40-state chain's iterations: 8.6 -> 1.6 ms) ...
-    MULTISTAGE_TRIAL = 1e-3
-    #: ... which is kept if its iterations take less than this fraction of the general workspace's, else dropped (not
-    #: for a gain within the timings' noise: its solutions differ from the general one's by rounding).
-    MULTISTAGE_GAIN = 0.8
+    #: Programs whose KKT pattern's median column (:func:`~seqcvx.backends.stage_order.median_column`) has at least
+    #: this many entries, dense stage blocks of about half as many variables, are solved on their columns in stage
+    #: order (:func:`~seqcvx.backends.stage_order.stage_order`) by PIQP's ``sparse_multistage`` KKT solver, the
+    #: others by its general sparse LDLᵀ: measured on one program each, the multistage solver took 0.5 to 0.2 of the
+    #: general one's time on chains of 5 to 20 masses (median columns 32 to 122; 40 states: 155 -> 30 ms) and the
+    #: two-burn orbit raise (63), 1.2 to 3.4 times it on the test set's other problems (6 to 19; the space shuttle, 23:
+    #: 0.6).  Decided by the pattern, not by timing both, the iterates are the same from one run to the next.
+    MULTISTAGE_COLUMN = 30
 
     def __init__(self) -> None:
         import piqp
@@ -185,7 +189,7 @@ class PIQPBackend:
         self._solver: Any = None
         self._split: _Split | None = None
         self._seconds_per_iteration = math.nan
-        self._trial: str | None = None  # the multistage KKT solver: None (not tried), "pending", or which was kept
+        self.kkt_solver = "sparse_ldlt"  # PIQP's KKT solver for this back-end's programs (chosen at the first)
 
     def solve(self, program: ConicProgram, *, accuracy: float, time_limit: float = math.inf) -> BackendSolution:
         """Solve ``program`` to 1e-9 absolute, 1e-10 relative (ten times tighter than PIQP's defaults: a parameter in
@@ -213,27 +217,20 @@ class PIQPBackend:
         """
         require_qp(self.name, program)
         start = time.perf_counter()
-        kept = None  # the general workspace while the multistage one is on trial
         if self._solver is None:
-            self._solver, self._split = self._workspace(program, None, "sparse_ldlt")
+            pattern = kkt_pattern(program.P, program.A)
+            self.kkt_solver = "sparse_multistage" if median_column(pattern) >= self.MULTISTAGE_COLUMN else "sparse_ldlt"
+            order = stage_order(pattern) if self.kkt_solver == "sparse_multistage" else None
+            self._solver, self._split = self._workspace(program, order, self.kkt_solver)
             self._seconds_per_iteration = time.perf_counter() - start
-        elif self._trial == "pending":
-            kept = (self._solver, self._split, self._seconds_per_iteration)
-            self._solver, self._split = self._workspace(program, stage_order(program.P, program.A), "sparse_multistage")
         else:
             self._solver.update(**self._split.load(program))
         solution = self._run(program, start, time_limit)
-        if kept is not None:
-            tried = self._seconds_per_iteration
-            self._trial = "multistage"
-            if solution.status not in SOLVED or not tried < self.MULTISTAGE_GAIN * kept[2]:  # back to the general one
-                self._trial = "general"
-                self._solver, self._split, self._seconds_per_iteration = kept
-                if solution.status not in SOLVED:
-                    self._solver.update(**self._split.load(program))
-                    solution = self._run(program, start, time_limit)
-        elif self._trial is None and solution.status in SOLVED and self._seconds_per_iteration > self.MULTISTAGE_TRIAL:
-            self._trial = "pending"
+        if self.kkt_solver == "sparse_multistage" and solution.status in ("numerical_error", "max_iterations"):
+            # (Not seen on the test set; the general factorisation from then on, as robust as PIQP gets.)
+            self.kkt_solver = "sparse_ldlt"
+            self._solver, self._split = self._workspace(program, None, self.kkt_solver)
+            solution = self._run(program, start, time_limit)
         return solution
 
     def _workspace(self, program: ConicProgram, order: np.ndarray | None, kkt_solver: str) -> tuple[Any, _Split]:

@@ -6,9 +6,10 @@ every interval's rows, couples them all.  PIQP's ``sparse_multistage`` KKT solve
 block by block with dense kernels (BLASFEO), which on large dense blocks is far faster than its general
 sparse LDLᵀ (a 40-state chain's program: 155 ms against 30 ms a solve), but it reads the stages off the
 column order.  :func:`stage_order` finds one without knowing the layout: the reverse Cuthill-McKee order of
-the pattern of ``P + Pᵀ + |A|ᵀ|A|`` without its coupling columns (those far denser than the median column),
-which follow last; :func:`permuted_columns` and :func:`permuted_upper` apply an order to the program's
-matrices, keeping where each entry's value comes from.
+the pattern of ``P + Pᵀ + |A|ᵀ|A|`` (:func:`kkt_pattern`) without its coupling columns (those far denser than
+the median column), which follow last; :func:`median_column` measures how wide the stages' blocks are (the
+back-end's choice of solver); :func:`permuted_columns` and :func:`permuted_upper` apply an order to the
+program's matrices, keeping where each entry's value comes from.
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["stage_order", "permuted_columns", "permuted_upper", "COUPLING_DENSITY", "COUPLING_MINIMUM"]
+__all__ = ["kkt_pattern", "median_column", "stage_order", "permuted_columns", "permuted_upper", "COUPLING_DENSITY",
+           "COUPLING_MINIMUM"]
 
 #: A column of the KKT pattern with more than this many times the median column's entries couples the stages ...
 COUPLING_DENSITY = 4.0
@@ -25,8 +27,8 @@ COUPLING_DENSITY = 4.0
 COUPLING_MINIMUM = 40
 
 
-def stage_order(P: sp.csc_array, A: sp.csc_array) -> np.ndarray:
-    """A permutation of the columns that makes the KKT pattern block-banded, the coupling columns last.
+def kkt_pattern(P: sp.csc_array, A: sp.csc_array) -> sp.csc_matrix:
+    """The pattern of the program's KKT matrix with its constraints eliminated, ``P + Pᵀ + |A|ᵀ|A|`` (ones).
 
     Parameters
     ----------
@@ -37,13 +39,45 @@ def stage_order(P: sp.csc_array, A: sp.csc_array) -> np.ndarray:
 
     Returns
     -------
-    ndarray of int, shape (n,)
-        The old column of each new column.
+    scipy.sparse.csc_matrix, shape (n, n)
     """
     P = sp.csc_matrix(P, copy=True)
     A = sp.csc_matrix(A, copy=True)
     P.data[:], A.data[:] = 1.0, 1.0
     pattern = sp.csc_matrix(P + P.T + A.T @ A)
+    pattern.data[:] = 1.0
+    return pattern
+
+
+def median_column(pattern: sp.csc_matrix) -> float:
+    """The median number of entries in a column of ``pattern``: about twice the width of a stage's dense block
+    (the car's 14 for its 5 variables a stage, a 20-state chain's 62 for its 21).
+
+    Parameters
+    ----------
+    pattern : scipy.sparse.csc_matrix, shape (n, n)
+        A :func:`kkt_pattern`.
+
+    Returns
+    -------
+    float
+    """
+    return float(np.median(np.diff(pattern.indptr)))
+
+
+def stage_order(pattern: sp.csc_matrix) -> np.ndarray:
+    """A permutation of the columns that makes the KKT pattern block-banded, the coupling columns last.
+
+    Parameters
+    ----------
+    pattern : scipy.sparse.csc_matrix, shape (n, n)
+        A :func:`kkt_pattern`.
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+        The old column of each new column.
+    """
     count = np.diff(pattern.indptr)
     coupling = count > max(COUPLING_DENSITY * float(np.median(count)), COUPLING_MINIMUM)
     rest = np.flatnonzero(~coupling)
@@ -58,6 +92,7 @@ def permuted_columns(matrix: sp.csc_matrix, order: np.ndarray) -> tuple[sp.csc_m
     Parameters
     ----------
     matrix : scipy.sparse.csc_matrix, shape (m, n)
+        Any matrix in compressed columns.
     order : ndarray of int, shape (n,)
         The old column of each new column.
 
