@@ -22,7 +22,7 @@ from seqcvx.backends.piqp_backend import PIQPBackend
 from seqcvx.backends.stage_order import (
     COUPLING_MINIMUM,
     kkt_pattern,
-    median_column,
+    median_reach,
     permuted_columns,
     permuted_upper,
     stage_order,
@@ -144,19 +144,19 @@ def test_wide_stages_take_the_multistage_solver_with_the_same_iterates(monkeypat
 
     def recording(self, program, **options):
         outcome = original(self, program, **options)
-        chosen[id(self)] = (self.kkt_solver, median_column(kkt_pattern(program.P, program.A)))
+        chosen[id(self)] = (self.kkt_solver, median_reach(program.P, program.A))
         return outcome
 
     monkeypatch.setattr(PIQPBackend, "solve", recording)
     staged = seqcvx.solve(chain_speed.chain(8), engine="casadi")
-    # 16 states: every program's median KKT column has 2 (n_x + n_w) + ... = 50 entries, above the threshold.
-    assert chosen and all(solver == "sparse_multistage" and column >= PIQPBackend.MULTISTAGE_COLUMN
+    # 16 states: every program's columns reach hundreds of entries (a dynamics row holds 2 n_x + n_w of them).
+    assert chosen and all(solver == "sparse_multistage" and column >= PIQPBackend.MULTISTAGE_REACH
                           for solver, column in chosen.values())
     chosen.clear()
     car = seqcvx.solve(seqcvx.electric_car(50))
-    assert car.success and all(solver == "sparse_ldlt" and column < PIQPBackend.MULTISTAGE_COLUMN
+    assert car.success and all(solver == "sparse_ldlt" and column < PIQPBackend.MULTISTAGE_REACH
                                for solver, column in chosen.values())
-    monkeypatch.setattr(PIQPBackend, "MULTISTAGE_COLUMN", np.inf)  # the general solver alone
+    monkeypatch.setattr(PIQPBackend, "MULTISTAGE_REACH", np.inf)  # the general solver alone
     general = seqcvx.solve(chain_speed.chain(8), engine="casadi")
     assert general.success and staged.success
     assert staged.iterations == general.iterations

@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .program import OPTIMAL, SOLVED, BackendSolution, ConicProgram, require_qp
-from .stage_order import kkt_pattern, median_column, permuted_columns, permuted_upper, stage_order
+from .stage_order import kkt_pattern, median_reach, permuted_columns, permuted_upper, stage_order
 
 __all__ = ["PIQPBackend"]
 
@@ -144,7 +144,7 @@ class PIQPBackend:
     iterations at as many as fit in the time left, at the speed of its previous solve (before
     the first, of its setup), and reports ``"time_limit"`` when that cap ends the solve.  Programs with wide
     dense stage blocks are solved by PIQP's multistage KKT solver on their columns in stage order
-    (:attr:`MULTISTAGE_COLUMN`).
+    (:attr:`MULTISTAGE_REACH`).
 
     Attributes
     ----------
@@ -172,14 +172,15 @@ class PIQPBackend:
     BEFORE_FALLBACK = 100
     # The first program's scaling serves its updates (car N = 1000: 8 % faster, same optima on the test set).
     SETTINGS = dict(verbose=False, eps_abs=1e-9, eps_rel=1e-10, preconditioner_reuse_on_update=True)
-    #: Programs whose KKT pattern's median column (:func:`~seqcvx.backends.stage_order.median_column`) has at least
-    #: this many entries, dense stage blocks of about half as many variables, are solved on their columns in stage
-    #: order (:func:`~seqcvx.backends.stage_order.stage_order`) by PIQP's ``sparse_multistage`` KKT solver, the
-    #: others by its general sparse LDLᵀ: measured on one program each, the multistage solver took 0.5 to 0.2 of the
-    #: general one's time on chains of 5 to 20 masses (median columns 32 to 122; 40 states: 155 -> 30 ms) and the
-    #: two-burn orbit raise (63), 1.2 to 3.4 times it on the test set's other problems (6 to 19; the space shuttle, 23:
-    #: 0.6).  Decided by the pattern, not by timing both, the iterates are the same from one run to the next.
-    MULTISTAGE_COLUMN = 30
+    #: Programs whose columns' median reach (:func:`~seqcvx.backends.stage_order.median_reach`) is at least this,
+    #: dense stage blocks of about 10 variables and more, are solved on their columns in stage order
+    #: (:func:`~seqcvx.backends.stage_order.stage_order`) by PIQP's ``sparse_multistage`` KKT solver, the others by its
+    #: general sparse LDLᵀ.  Measured on programs of the test set and of the chains: the multistage solver took 0.5 to
+    #: 0.2 of the general one's time on chains of 5 to 20 masses (reach 144 to 1764; 40 states: 155 -> 30 ms a
+    #: solve), 0.25 on the two-burn orbit raise (502), and 1.2 to 3.4 times it on the other problems (reach 9 to 58;
+    #: the space shuttle, 81: 0.6).  Decided by the pattern, not by timing both, the iterates are the same from one
+    #: run to the next.
+    MULTISTAGE_REACH = 120
 
     def __init__(self) -> None:
         import piqp
@@ -218,9 +219,9 @@ class PIQPBackend:
         require_qp(self.name, program)
         start = time.perf_counter()
         if self._solver is None:
-            pattern = kkt_pattern(program.P, program.A)
-            self.kkt_solver = "sparse_multistage" if median_column(pattern) >= self.MULTISTAGE_COLUMN else "sparse_ldlt"
-            order = stage_order(pattern) if self.kkt_solver == "sparse_multistage" else None
+            wide = median_reach(program.P, program.A) >= self.MULTISTAGE_REACH
+            self.kkt_solver = "sparse_multistage" if wide else "sparse_ldlt"
+            order = stage_order(kkt_pattern(program.P, program.A)) if wide else None
             self._solver, self._split = self._workspace(program, order, self.kkt_solver)
             self._seconds_per_iteration = time.perf_counter() - start
         else:

@@ -7,9 +7,9 @@ block by block with dense kernels (BLASFEO), which on large dense blocks is far 
 sparse LDLᵀ (a 40-state chain's program: 155 ms against 30 ms a solve), but it reads the stages off the
 column order.  :func:`stage_order` finds one without knowing the layout: the reverse Cuthill-McKee order of
 the pattern of ``P + Pᵀ + |A|ᵀ|A|`` (:func:`kkt_pattern`) without its coupling columns (those far denser than
-the median column), which follow last; :func:`median_column` measures how wide the stages' blocks are (the
-back-end's choice of solver); :func:`permuted_columns` and :func:`permuted_upper` apply an order to the
-program's matrices, keeping where each entry's value comes from.
+the median column), which follow last; :func:`median_reach` measures how wide the stages' blocks are (the
+back-end's choice of solver, at the cost of one sparse product); :func:`permuted_columns` and
+:func:`permuted_upper` apply an order to the program's matrices, keeping where each entry's value comes from.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 
-__all__ = ["kkt_pattern", "median_column", "stage_order", "permuted_columns", "permuted_upper", "COUPLING_DENSITY",
+__all__ = ["kkt_pattern", "median_reach", "stage_order", "permuted_columns", "permuted_upper", "COUPLING_DENSITY",
            "COUPLING_MINIMUM"]
 
 #: A column of the KKT pattern with more than this many times the median column's entries couples the stages ...
@@ -49,20 +49,29 @@ def kkt_pattern(P: sp.csc_array, A: sp.csc_array) -> sp.csc_matrix:
     return pattern
 
 
-def median_column(pattern: sp.csc_matrix) -> float:
-    """The median number of entries in a column of ``pattern``: about twice the width of a stage's dense block
-    (the car's 14 for its 5 variables a stage, a 20-state chain's 62 for its 21).
+def median_reach(P: sp.csc_array, A: sp.csc_array) -> float:
+    """The median over the columns of their *reach*: the entries of the rows of ``A`` a column appears in, plus its
+    entries in ``P + Pᵀ`` (an upper bound on its entries in :func:`kkt_pattern`, by one sparse product).
+
+    It grows with the width of a stage's dense block and the rows each variable is in: 36 on the car (5 variables a
+    stage), 14 to 81 on the test set's other problems, 144 to 1764 on chains of 5 to 20 masses (11 to 41 a stage).
 
     Parameters
     ----------
-    pattern : scipy.sparse.csc_matrix, shape (n, n)
-        A :func:`kkt_pattern`.
+    P : scipy.sparse.csc_array, shape (n, n)
+        The quadratic cost's upper triangle (its pattern is used).
+    A : scipy.sparse.csc_array, shape (m, n)
+        The constraints' matrix (its pattern is used).
 
     Returns
     -------
     float
     """
-    return float(np.median(np.diff(pattern.indptr)))
+    ones = sp.csc_matrix((np.ones(A.indices.size), A.indices, A.indptr), shape=A.shape)
+    row_lengths = np.bincount(A.indices, minlength=A.shape[0]).astype(float)
+    P = sp.csc_matrix(P)
+    reach = ones.T @ row_lengths + np.diff(P.indptr) + np.bincount(P.indices, minlength=P.shape[0])
+    return float(np.median(reach))
 
 
 def stage_order(pattern: sp.csc_matrix) -> np.ndarray:
