@@ -177,9 +177,9 @@ class PIQPBackend:
     #: (:func:`~seqcvx.backends.stage_order.stage_order`) by PIQP's ``sparse_multistage`` KKT solver, the others by its
     #: general sparse LDLᵀ.  Measured on programs of the test set and of the chains: the multistage solver took 0.5 to
     #: 0.2 of the general one's time on chains of 5 to 20 masses (reach 144 to 1764; 40 states: 155 -> 30 ms a
-    #: solve), 0.25 on the two-burn orbit raise (502), and 1.2 to 3.4 times it on the other problems (reach 9 to 58;
-    #: the space shuttle, 81: 0.6).  Decided by the pattern, not by timing both, the iterates are the same from one
-    #: run to the next.
+    #: solve), 0.25 on the two-burn orbit raise (502), 0.8 on quadrotor_ocp's exact program (169), and 1.2 to 3.4
+    #: times it on the other problems (reach 9 to 58; the space shuttle, 81: 0.6).  Decided by the pattern, not by
+    #: timing both, the iterates are the same from one run to the next.
     MULTISTAGE_REACH = 120
 
     def __init__(self) -> None:
