@@ -54,7 +54,8 @@ def median_reach(P: sp.csc_array, A: sp.csc_array) -> float:
     entries in ``P + Pᵀ`` (an upper bound on its entries in :func:`kkt_pattern`, by one sparse product).
 
     It grows with the width of a stage's dense block and the rows each variable is in: 36 on the car (5 variables a
-    stage), 14 to 81 on the test set's other problems, 144 to 1764 on chains of 5 to 20 masses (11 to 41 a stage).
+    stage), 9 to 81 on most of the test set's other programs (quadrotor_ocp's exact one 169, the two-burn orbit
+    raise's 502), 144 to 1764 on chains of 5 to 20 masses (11 to 41 variables a stage).
 
     Parameters
     ----------
