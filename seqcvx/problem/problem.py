@@ -156,7 +156,9 @@ class Problem:
     between_nodes : bool
         Also impose the state bounds and the path constraints at every Runge-Kutta
         substep inside each interval, and at the points between nodes where the
-        converged trajectory's dense re-simulation violates them most; success then also
+        converged trajectory's dense re-simulation violates them (the worst point of every
+        gap between imposed points, a gap along which a limit rides its bound cut into
+        pieces at once: :func:`~seqcvx.transcription.path.worst_points`); success then also
         needs the dense re-simulation within the tolerance between nodes.
     n_p : int
         Number of static design parameters (decision variables constant over the

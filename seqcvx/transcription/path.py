@@ -20,8 +20,9 @@ The points:
   ``min(i, N - 1)``;
 - with ``between_nodes``: state bounds and path constraints at the states after Runge–Kutta
   steps ``1 .. substeps - 1`` of every interval (with that interval's control), and at
-  *extra* points ``(k, fraction)`` inside intervals, where a dense re-simulation found the
-  largest violations (:func:`worst_points`).
+  *extra* points ``(k, fraction)`` inside intervals, where a dense re-simulation found
+  violations (:func:`worst_points`: the worst of every gap between imposed points, a gap where
+  a limit rides its bound cut into equal pieces).
 """
 
 from __future__ import annotations
