@@ -122,12 +122,24 @@ def test_a_flow_hessian_too_large_to_compile_is_summed_over_its_stages_to_roundi
     model, x, w = _reference(problem)
     engine = CasadiEngine(trace(problem), problem.free_final_time, problem.substeps)
     assert not engine.function("dynamics_hessian").compilable
+    support = engine._weighted_hessian_support()[1]  # the components f is not linear in: the contraction's rows
+    assert np.all(np.diff(support) > 0) and support.size < problem.n_x + model.n_w
+    if name == "car":
+        assert support.tolist() == [0, 1, 4]  # i, ω and the voltage command: position and energy enter linearly
     lam = np.random.default_rng(3).standard_normal((problem.N, problem.n_x)) / model.x_scale
     for h in (model.dt / model.substeps, np.linspace(0.2, 1.0, problem.N)[:, None] * model.dt / model.substeps):
         whole = engine._hessians("dynamics_hessian", problem.N, x[:-1].T, w.T, np.reshape(h, (1, -1)), lam.T)
-        by_stages = engine.dynamics_hessians(x[:-1], w, h, lam)
-        assert by_stages.shape == whole.shape
-        assert np.max(np.abs(by_stages - whole)) <= 1e-12 * (1.0 + np.max(np.abs(whole)))
+        # Its own forward sweep; the stages a flow from the same point recorded; a flow from elsewhere's, not used.
+        fresh = engine.dynamics_hessians(x[:-1], w, h, lam)
+        engine.variational_flow(FlowModel(problem), x[:-1], w, h, model.substeps)
+        assert engine._recorded_stages(x[:-1], w, h) is not None
+        recorded = engine.dynamics_hessians(x[:-1], w, h, lam)
+        engine.variational_flow(FlowModel(problem), x[:-1] + 0.1 * model.x_scale, w, h, model.substeps)
+        assert engine._recorded_stages(x[:-1], w, h) is None
+        elsewhere = engine.dynamics_hessians(x[:-1], w, h, lam)
+        for by_stages in (fresh, recorded, elsewhere):
+            assert by_stages.shape == whole.shape
+            assert np.max(np.abs(by_stages - whole)) <= 1e-12 * (1.0 + np.max(np.abs(whole)))
 
 
 @pytest.mark.parametrize("name", BUILDERS)

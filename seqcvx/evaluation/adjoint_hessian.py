@@ -34,7 +34,8 @@ WeightedHessian = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
 
 
 def flow_hessians(model: Any, weighted_hessian: WeightedHessian, x: np.ndarray, w: np.ndarray,
-                  h: float | np.ndarray, steps: int, weights: np.ndarray) -> np.ndarray:
+                  h: float | np.ndarray, steps: int, weights: np.ndarray,
+                  support: np.ndarray | None = None, stages: list | None = None) -> np.ndarray:
     """The Hessians of ``weights_kᵀ Φ(x_k, w_k)`` with respect to ``(x_k, w_k)``, ``Φ`` ``steps`` Runge-Kutta steps
     of length ``h``.
 
@@ -46,7 +47,8 @@ def flow_hessians(model: Any, weighted_hessian: WeightedHessian, x: np.ndarray, 
         of shape (K, n_x) and ``w`` of shape (K, n_w), and ``model.n_w``.
     weighted_hessian : callable
         ``weighted_hessian(y, w, a) -> H``: the Hessians of ``a_kᵀ f(y_k, w_k)`` with respect to ``(y_k, w_k)``,
-        shape (M, n_x + n_w, n_x + n_w), for ``y``, ``w``, ``a`` of M rows.
+        shape (M, S, S) for ``y``, ``w``, ``a`` of M rows: their rows and columns ``support`` (all, S = n_x + n_w,
+        without one).
     x : ndarray, shape (K, n_x)
         Start states.
     w : ndarray, shape (K, n_w)
@@ -57,6 +59,12 @@ def flow_hessians(model: Any, weighted_hessian: WeightedHessian, x: np.ndarray, 
         Runge-Kutta steps.
     weights : ndarray, shape (K, n_x)
         The weights of the flow's components.
+    support : ndarray of int, shape (S,), optional
+        The components of ``(y, w)`` in which ``f`` is not linear, sorted (the rows and columns of its Hessians that
+        can be nonzero): the stages' tangents are contracted on them alone (a 40-state chain's springs: 20 of 41).
+    stages : list, optional
+        The forward sweep of this flow as :meth:`~seqcvx.evaluation.numpy_flow.NumpyEngine.variational_flow` records
+        it (``stages=``), if it was recorded; computed here otherwise.
 
     Returns
     -------
@@ -68,8 +76,9 @@ def flow_hessians(model: Any, weighted_hessian: WeightedHessian, x: np.ndarray, 
     step = np.broadcast_to(np.asarray(h, dtype=float).reshape(-1, 1), (K, 1))
     # The forward sweep (the flow's own, numpy's): every stage's input y_e, its tangent Y_e = dy_e / dz and the
     # Jacobian A_e of f there.
-    stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    NumpyEngine().variational_flow(model, x, w, h, steps, stages=stages)
+    if stages is None:
+        stages = []
+        NumpyEngine().variational_flow(model, x, w, h, steps, stages=stages)
     inputs, tangents, jacobians = zip(*stages, strict=True)
     # The reverse sweep: the adjoint of each stage's slope k_e.
     adjoints = [np.empty((K, n))] * len(inputs)
@@ -83,12 +92,16 @@ def flow_hessians(model: Any, weighted_hessian: WeightedHessian, x: np.ndarray, 
             adjoints[first + stage] = k_bar[stage]
             y_bar = np.einsum("kji,kj->ki", jacobians[first + stage], k_bar[stage])
             x_bar = x_bar + y_bar
-    # The sum over the stages of Ỹ_eᵀ ∇²(k̄_eᵀ f) Ỹ_e, Ỹ_e = [[Y_e], [0, I]].
+    # The sum over the stages of Ỹ_eᵀ ∇²(k̄_eᵀ f) Ỹ_e, Ỹ_e = [[Y_e], [0, I]], on the rows of the support alone.
+    support = np.arange(n_b) if support is None else np.asarray(support, dtype=int)
+    if not support.size:  # linear dynamics: a flow linear in (x, w)
+        return np.zeros((K, n_b, n_b))
     E = len(inputs)
     curvature = weighted_hessian(np.concatenate(inputs), np.tile(w, (E, 1)), np.concatenate(adjoints))
-    curvature = curvature.reshape(E, K, n_b, n_b)
-    tangent = np.zeros((E, K, n_b, n_b))
-    tangent[:, :, :n, :] = np.stack(tangents)
-    tangent[:, :, n:, n:] = np.eye(n_w)
+    curvature = curvature.reshape(E, K, support.size, support.size)
+    states, controls = support < n, np.flatnonzero(support >= n)
+    tangent = np.zeros((E, K, support.size, n_b))
+    tangent[:, :, states, :] = np.stack(tangents)[:, :, support[states], :]
+    tangent[:, :, controls, support[controls]] = 1.0
     hessians = np.matmul(tangent.transpose(0, 1, 3, 2), np.matmul(curvature, tangent)).sum(axis=0)
     return 0.5 * (hessians + hessians.transpose(0, 2, 1))

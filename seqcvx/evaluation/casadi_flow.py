@@ -91,6 +91,8 @@ class CasadiEngine:
         self._built: dict[str, CompiledFunction] = {}
         self._numpy = NumpyEngine()
         self._mapped: dict[tuple[str, int, str], BufferedFunction] = {}
+        self._support: tuple[Any, np.ndarray] | None = None  # see _weighted_hessian_support
+        self._stages: tuple[tuple[np.ndarray, ...], list] | None = None  # see _recorded_stages
 
     @classmethod
     def for_problem(cls, problem: Any) -> CasadiEngine:
@@ -141,7 +143,8 @@ class CasadiEngine:
     def function(self, name: str) -> CompiledFunction:
         """The one-interval function ``name`` (``"flow"``, ``"flow_inner"``, ``"dynamics_hessian"``,
         ``"interval_hessian"``, ``"point_hessian"``, ``"path_hessian"``; at one point, ``"dynamics_jacobian"``: the
-        right-hand side and its Jacobian, ``"weighted_hessian"``: the Hessian of ``aᵀ f``), built on first use and
+        right-hand side and its Jacobian, ``"weighted_hessian_block"``: the Hessian of ``aᵀ f`` on the components
+        where ``f`` is not linear), built on first use and
         compiled in the background (:mod:`seqcvx.evaluation.compiled`).
 
         Parameters
@@ -164,10 +167,10 @@ class CasadiEngine:
         if name == "dynamics_jacobian":  # the right-hand side and its Jacobian, for flows too large to compile
             dynamics = self._f(self._x, self._w)
             return casadi.Function(unique, [self._x, self._w], [dynamics, casadi.jacobian(dynamics, z)])
-        if name == "weighted_hessian":  # the Hessian of aᵀ f, for flows whose Hessian is too large to compile
-            a = casadi.SX.sym("a", self.n_x)
-            return casadi.Function(unique, [self._x, self._w, a],
-                                   [casadi.hessian(casadi.dot(a, self._f(self._x, self._w)), z)[0]])
+        if name == "weighted_hessian_block":  # the Hessian of aᵀ f, for flows whose Hessian is too large to compile
+            a, support = self._weighted_hessian_support()
+            hessian = casadi.hessian(casadi.dot(a, self._f(self._x, self._w)), z)[0]
+            return casadi.Function(unique, [self._x, self._w, a], [hessian[support.tolist(), support.tolist()]])
         if name == "path_hessian":
             eta = casadi.SX.sym("eta", self.n_g)
             return casadi.Function(unique, [self._x, self._w, eta],
@@ -258,7 +261,15 @@ class CasadiEngine:
             # Too large to compile, and the virtual machine loses to numpy's batches on such flows (a 40-state
             # chain's: 208 ms against 93 ms at N = 60, with complex step's Jacobians); the right-hand sides and
             # Jacobians at its stages are this engine's ("dynamics_jacobian": 134 -> 48 ms).
-            return self._numpy.variational_flow(_RightHandSide(self), x, w, h, steps, inner)
+            # Its stages are kept for the Hessians at the same point, which sum over them (the curvature about the
+            # reference just linearised: a 40-state chain's forward sweep, 38 ms, not done twice).
+            stages: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+            result = self._numpy.variational_flow(_RightHandSide(self), x, w, h, steps, inner, stages=stages)
+            point = (x.copy(), w.copy(), np.array(h, dtype=float))
+            if stages:
+                stages[0] = (point[0], *stages[0][1:])  # (the caller's x, which it might change in place)
+            self._stages = (point, stages)
+            return result
         K, n, n_b = x.shape[0], self.n_x, self._n_b
         step = _row(h)
         outputs = self._map("flow_inner" if inner else "flow", K)(x.T, w.T, step)
@@ -297,13 +308,36 @@ class CasadiEngine:
             # Too large to compile (a 40-state chain's: 1.3 million instructions, 0.42 s a call on the virtual
             # machine at N = 60): the flow's stages, their adjoints and the dynamics' own second derivatives
             # (0.19 s; differences of first derivatives, numpy's curvature, 3.8 s).
-            return flow_hessians(_RightHandSide(self), self._weighted_hessians, x, w, h, self.substeps, weights)
+            return flow_hessians(_RightHandSide(self), self._weighted_hessians, x, w, h, self.substeps, weights,
+                                 support=self._weighted_hessian_support()[1], stages=self._recorded_stages(x, w, h))
         return self._hessians("dynamics_hessian", x.shape[0], x.T, w.T, _row(h), weights.T)
 
+    def _recorded_stages(self, x: np.ndarray, w: np.ndarray, h: float | np.ndarray) -> list | None:
+        """The stages of the last flow too large to compile if it started from ``x``, ``w`` with step ``h``, else
+        None."""
+        if self._stages is None:
+            return None
+        (x0, w0, h0), stages = self._stages
+        h = np.array(h, dtype=float)
+        same = (x.shape == x0.shape and w.shape == w0.shape and h.shape == h0.shape and np.array_equal(x, x0)
+                and np.array_equal(w, w0) and np.array_equal(h, h0))
+        return stages if same else None
+
+    def _weighted_hessian_support(self) -> tuple[Any, np.ndarray]:
+        """The weights' symbol ``a`` and the components of ``(x, w)`` in which the dynamics are not linear (the rows
+        of the Hessian of ``aᵀ f`` that can be nonzero), shape (S,), sorted; computed once."""
+        if self._support is None:
+            a = self._casadi.SX.sym("a", self.n_x)
+            hessian = self._casadi.hessian(self._casadi.dot(a, self._f(self._x, self._w)), self._z)[0]
+            self._support = (a, np.unique(np.asarray(hessian.sparsity().get_triplet()[0], dtype=int)))
+        return self._support
+
     def _weighted_hessians(self, y: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """The Hessians of ``a_kᵀ f(y_k, w_k)`` with respect to ``(y_k, w_k)``, shape (M, n_x + n_w, n_x + n_w), for
-        ``y`` (M, n_x), ``w`` (M, n_w) and ``a`` (M, n_x)."""
-        return self._hessians("weighted_hessian", y.shape[0], y.T, w.T, a.T)
+        """The Hessians of ``a_kᵀ f(y_k, w_k)`` with respect to ``(y_k, w_k)`` on the rows and columns of
+        :meth:`_weighted_hessian_support`, shape (M, S, S), for ``y`` (M, n_x), ``w`` (M, n_w) and ``a`` (M, n_x)."""
+        M, S = y.shape[0], self._weighted_hessian_support()[1].size
+        (H,) = self._map("weighted_hessian_block", M)(y.T, w.T, a.T)
+        return np.asarray(H).reshape(S, M, S).transpose(1, 0, 2)
 
     def interval_hessians(self, x: np.ndarray, w: np.ndarray, h: float | np.ndarray, weights: np.ndarray,
                           states: np.ndarray, constraints: np.ndarray) -> np.ndarray:
