@@ -79,3 +79,40 @@ def test_the_engine_only_steers_the_shooting_the_states_are_dop853s():
     np.testing.assert_allclose(result.simulation.x, by_numpy.x, rtol=0, atol=1e-9)
     with pytest.raises(seqcvx.ProblemDefinitionError, match="'engine' must be one of"):
         seqcvx.simulate(problem, result.u, engine="jax")
+
+
+def test_known_node_jacobians_steer_the_shooting_to_the_same_trajectory():
+    """The flow's Jacobians about the nodes given (a solve's last linearisation) steer the first Newton correction in
+    place of a linearisation computed anew: the same DOP853 trajectory to its tolerance; one computation fewer."""
+    from seqcvx.transcription import shooting
+    from seqcvx.transcription.discretize import discretize
+
+    problem = seqcvx.van_der_pol(N=40)
+    result = seqcvx.solve(problem)
+    assert result.success
+    A = discretize(FlowModel(problem), result.x, result.u).A
+    # Nodes 1e-5 off the trajectory (a solve's are within the tolerance already, and need no correction).
+    nodes = result.x + 1e-5 * np.random.default_rng(0).standard_normal(result.x.shape) * problem.x_scale
+    plain = seqcvx.simulate(problem, result.u, x_nodes=nodes)
+    calls = []
+    original = shooting.discretize
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs)
+
+    shooting.discretize = counting
+    try:
+        steered = seqcvx.simulate(problem, result.u, x_nodes=nodes, node_jacobians=A)
+        steering = len(calls)
+        again = seqcvx.simulate(problem, result.u, x_nodes=nodes)
+    finally:
+        shooting.discretize = original
+    assert np.max(np.abs(steered.x - plain.x) / problem.x_scale) < 1e-9
+    assert np.max(np.abs(steered.x_fine - plain.x_fine) / problem.x_scale) < 1e-9
+    assert np.max(np.abs(again.x - plain.x)) == 0.0
+    assert steering < len(calls) - steering  # one linearisation fewer than without the Jacobians
+    with pytest.raises(seqcvx.ProblemDefinitionError, match="'node_jacobians' must have shape"):
+        seqcvx.simulate(problem, result.u, x_nodes=result.x, node_jacobians=A[:, :1])
+    with pytest.raises(seqcvx.ProblemDefinitionError, match="give both"):
+        seqcvx.simulate(problem, result.u, node_jacobians=A)

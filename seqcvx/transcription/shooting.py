@@ -127,6 +127,7 @@ def _close(a: np.ndarray, b: np.ndarray, scale: np.ndarray, rtol: float, atol: f
 
 def shooting_simulation(
     model: FlowModel, w: np.ndarray, guess: np.ndarray, *, rtol: float, atol: float, samples: int,
+    jacobians: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """Forward simulation of ``w`` from ``x0`` by Newton shooting on the batched DOP853 flow.
 
@@ -142,6 +143,9 @@ def shooting_simulation(
         Per-interval tolerance: relative, and absolute in scaled units (times ``x_scale``).
     samples : int
         Points per interval returned on the fine grid.
+    jacobians : ndarray, shape (N, n_x, n_x), optional
+        The transcription's flow's ``∂Φ_k/∂x_k`` at ``guess`` if known (a solve's linearisation about its nodes):
+        they steer the first Newton correction instead of a linearisation computed here.
 
     Returns
     -------
@@ -152,14 +156,21 @@ def shooting_simulation(
     """
     scale = model.x_scale
     steps = 2 * max(1, -(-model.substeps // START_RATIO))  # even, so that it can be halved
+    start = np.array(guess, dtype=float)
+    start[0] = model.x0
+    at_start = jacobians  # the flow's Jacobians at the start, the same for every number of steps (computed once)
     while steps <= _MAX_STEPS:
-        s = np.array(guess, dtype=float)
-        s[0] = model.x0
+        s = start.copy()
         fine = accurate_flow(model, s[:-1], w, steps, samples)
-        for _ in range(_NEWTON_PASSES):
+        for corrections in range(_NEWTON_PASSES):
             if _close(fine[-1], s[1:], scale, rtol, atol):
                 break
-            s[1:] += propagate(discretize(model, s, w).A, fine[-1] - s[1:])
+            if corrections:
+                A = discretize(model, s, w).A
+            else:
+                at_start = discretize(model, s, w).A if at_start is None else at_start
+                A = at_start
+            s[1:] += propagate(A, fine[-1] - s[1:])
             fine = accurate_flow(model, s[:-1], w, steps, samples)
         else:
             return None

@@ -249,6 +249,7 @@ def simulate(
     samples: int = 10,
     method: str = "shooting",
     engine: EngineChoice = "numpy",
+    node_jacobians: np.ndarray | None = None,
 ) -> Simulation:
     """Re-simulate the nonlinear dynamics from ``x0`` under ZOH controls.
 
@@ -289,6 +290,11 @@ def simulate(
         :func:`~seqcvx.solve`'s ``engine``).  They only steer it: the states come from DOP853 on ``dynamics``
         whichever engine, to the same tolerances.  ``solve`` passes its own, already built (the numpy engine's
         complex step at every Runge-Kutta stage took 6 ms of the minimum-time double integrator's 26 ms solve).
+    node_jacobians : ndarray, shape (N, n_x, n_x), optional
+        The Jacobians ``∂Φ_k/∂x_k`` of the transcription's flow about ``x_nodes``, if known (``solve`` passes those
+        of its last linearisation): they steer Newton shooting's first correction in place of a linearisation
+        computed here (a 40-state chain's: 69 ms of a 228 ms re-simulation).  Steering only, as ``engine``'s; not
+        used for a time-varying problem (whose clock adds a state).
 
     Returns
     -------
@@ -314,6 +320,13 @@ def simulate(
     u = check_controls(problem, u)
     p = check_parameters(problem, parameters)
     T = check_final_time(problem, final_time)
+    if node_jacobians is not None:
+        if x_nodes is None:
+            raise ProblemDefinitionError("'node_jacobians' are the flow's Jacobians about 'x_nodes': give both.")
+        node_jacobians = np.asarray(node_jacobians, dtype=float)
+        if node_jacobians.shape != (problem.N, problem.n_x, problem.n_x):
+            raise ProblemDefinitionError(f"'node_jacobians' must have shape ({problem.N}, {problem.n_x}, "
+                                         f"{problem.n_x}), got {node_jacobians.shape}.")
     if x_nodes is not None:
         x_nodes = _nodes(problem, x_nodes)
         if problem.free_start.any():  # the free components of x0 start where the nodes do
@@ -330,7 +343,8 @@ def simulate(
     if method == "shooting":
         guess = node_states(model, w)[0] if x_nodes is None else x_nodes
         try:
-            shot = shooting_simulation(model, w, guess, rtol=rtol, atol=atol, samples=samples)
+            shot = shooting_simulation(model, w, guess, rtol=rtol, atol=atol, samples=samples,
+                                       jacobians=node_jacobians)
         except Exception:  # noqa: BLE001 - the interval-by-interval path reports the user's error precisely
             shot = None
     if shot is None:
