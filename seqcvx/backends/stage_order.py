@@ -60,13 +60,14 @@ def median_reach(P: sp.csc_array, A: sp.csc_array) -> float:
     Parameters
     ----------
     P : scipy.sparse.csc_array, shape (n, n)
-        The quadratic cost's upper triangle (its pattern is used).
+        The program's ``P`` (an upper triangle), as :func:`kkt_pattern` takes it.
     A : scipy.sparse.csc_array, shape (m, n)
-        The constraints' matrix (its pattern is used).
+        The program's ``A``, likewise.
 
     Returns
     -------
     float
+        The median reach.
     """
     ones = sp.csc_matrix((np.ones(A.indices.size), A.indices, A.indptr), shape=A.shape)
     row_lengths = np.bincount(A.indices, minlength=A.shape[0]).astype(float)
@@ -113,9 +114,7 @@ def permuted_columns(matrix: sp.csc_matrix, order: np.ndarray) -> tuple[sp.csc_m
     """
     tags = sp.csc_matrix((np.arange(1, matrix.nnz + 1, dtype=float), matrix.indices, matrix.indptr),
                          shape=matrix.shape)[:, order]
-    tags.sort_indices()
-    positions = tags.data.astype(int) - 1
-    return sp.csc_matrix((matrix.data[positions], tags.indices, tags.indptr), shape=matrix.shape), positions
+    return _untagged(tags, matrix.data)
 
 
 def permuted_upper(upper: sp.csc_matrix, order: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
@@ -141,6 +140,12 @@ def permuted_upper(upper: sp.csc_matrix, order: np.ndarray) -> tuple[sp.csc_matr
     first, second = np.minimum(rows, columns), np.maximum(rows, columns)
     # (COO entries follow the CSC data's order, so the tags are positions in upper.data)
     tags = sp.csc_matrix((np.arange(1, coo.nnz + 1, dtype=float), (first, second)), shape=upper.shape)
+    return _untagged(tags, upper.data)
+
+
+def _untagged(tags: sp.csc_matrix, data: np.ndarray) -> tuple[sp.csc_matrix, np.ndarray]:
+    """``tags`` (each entry 1 + the position of its value in ``data``) with the values instead, its indices sorted,
+    and those positions."""
     tags.sort_indices()
     positions = tags.data.astype(int) - 1
-    return sp.csc_matrix((upper.data[positions], tags.indices, tags.indptr), shape=upper.shape), positions
+    return sp.csc_matrix((data[positions], tags.indices, tags.indptr), shape=tags.shape), positions
