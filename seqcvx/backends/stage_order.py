@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.csgraph import reverse_cuthill_mckee
 
 __all__ = ["kkt_pattern", "median_reach", "stage_order", "permuted_columns", "permuted_upper", "COUPLING_DENSITY",
            "COUPLING_MINIMUM"]
@@ -89,6 +88,8 @@ def stage_order(pattern: sp.csc_matrix) -> np.ndarray:
     ndarray of int, shape (n,)
         The old column of each new column.
     """
+    from scipy.sparse.csgraph import reverse_cuthill_mckee  # (only where the multistage solver is chosen: 8 ms)
+
     count = np.diff(pattern.indptr)
     coupling = count > max(COUPLING_DENSITY * float(np.median(count)), COUPLING_MINIMUM)
     rest = np.flatnonzero(~coupling)
