@@ -91,7 +91,7 @@ class CasadiEngine:
         self._built: dict[str, CompiledFunction] = {}
         self._numpy = NumpyEngine()
         self._mapped: dict[tuple[str, int, str], BufferedFunction] = {}
-        self._support: tuple[Any, np.ndarray] | None = None  # see _weighted_hessian_support
+        self._support: tuple[Any, np.ndarray, Any] | None = None  # see _weighted_hessian_support
         self._stages: tuple[tuple[np.ndarray, ...], list] | None = None  # see _recorded_stages
 
     @classmethod
@@ -168,8 +168,7 @@ class CasadiEngine:
             dynamics = self._f(self._x, self._w)
             return casadi.Function(unique, [self._x, self._w], [dynamics, casadi.jacobian(dynamics, z)])
         if name == "weighted_hessian_block":  # the Hessian of aᵀ f, for flows whose Hessian is too large to compile
-            a, support = self._weighted_hessian_support()
-            hessian = casadi.hessian(casadi.dot(a, self._f(self._x, self._w)), z)[0]
+            a, support, hessian = self._weighted_hessian_support()
             return casadi.Function(unique, [self._x, self._w, a], [hessian[support.tolist(), support.tolist()]])
         if name == "path_hessian":
             eta = casadi.SX.sym("eta", self.n_g)
@@ -323,13 +322,14 @@ class CasadiEngine:
                 and np.array_equal(w, w0) and np.array_equal(h, h0))
         return stages if same else None
 
-    def _weighted_hessian_support(self) -> tuple[Any, np.ndarray]:
-        """The weights' symbol ``a`` and the components of ``(x, w)`` in which the dynamics are not linear (the rows
-        of the Hessian of ``aᵀ f`` that can be nonzero), shape (S,), sorted; computed once."""
+    def _weighted_hessian_support(self) -> tuple[Any, np.ndarray, Any]:
+        """The weights' symbol ``a``, the components of ``(x, w)`` in which the dynamics are not linear (the rows
+        of the Hessian of ``aᵀ f`` that can be nonzero), shape (S,), sorted, and that Hessian's expression; computed
+        once."""
         if self._support is None:
             a = self._casadi.SX.sym("a", self.n_x)
             hessian = self._casadi.hessian(self._casadi.dot(a, self._f(self._x, self._w)), self._z)[0]
-            self._support = (a, np.unique(np.asarray(hessian.sparsity().get_triplet()[0], dtype=int)))
+            self._support = (a, np.unique(np.asarray(hessian.sparsity().get_triplet()[0], dtype=int)), hessian)
         return self._support
 
     def _weighted_hessians(self, y: np.ndarray, w: np.ndarray, a: np.ndarray) -> np.ndarray:

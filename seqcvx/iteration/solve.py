@@ -1078,12 +1078,9 @@ class _Solve:
             samples = DENSE_SAMPLES if self.problem.between_nodes else 10
             with _annotate("seqcvx: raised while re-simulating the iterate"):
                 # (the engine built: numpy where it fell back; the Jacobians of the reference's own linearisation)
-                A = reference.linear.A
                 simulation = simulate(self.problem, u, x_nodes=reference.x, samples=samples,
                                       final_time=None if T is None else T[0], parameters=None if p is None else p[0],
-                                      engine=self.model.engine.name,
-                                      node_jacobians=A if A.shape == (self.problem.N,) + 2 * (self.problem.n_x,)
-                                      else None)
+                                      engine=self.model.engine.name, node_jacobians=reference.linear.A)
             self._dense = (reference.w, simulation)
         return self._dense[1]
 
